@@ -1,0 +1,3 @@
+from cotcal.cli import main
+
+main()

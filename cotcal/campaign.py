@@ -1,0 +1,199 @@
+"""Sweep → quadratic fit → inversion of the measured value → verification run.
+
+The shape shared by the drop, incline and roll tests (paper section 2.4): each *setup* sweeps one
+pair property, LIGGGHTS gives the response at each value, a quadratic links the two, the measured
+response is inverted to the calibrated value, and one more LIGGGHTS run at that value checks it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from cotcal import __version__
+from cotcal.pipeline import BatchOutcome, Executor, run_points
+from cotcal.runner import RunnerSettings
+from cotcal.workspace import CampaignLock, PointSpec, write_json_atomic
+
+
+@dataclass
+class SweepSetup:
+    """One calibration curve: ``factor`` swept, ``response`` measured, ``measured`` targeted."""
+
+    name: str
+    pair: str  # "residue-steel": the calibrated value is stored as f"{pair}.{factor}"
+    factor: str
+    factor_label: str
+    response: str
+    response_label: str
+    measured: float
+    sweep: list[PointSpec]
+    make_point: Callable[[float, str], PointSpec]  # (factor value, phase) -> point
+    reference: Callable[[float], float] | None = None  # textbook formula, for the deviation
+    reference_label: str = ""
+    notes: list[str] = field(default_factory=list)
+
+
+def results_frame(outcomes: list[dict]):
+    """Rows of results.csv: labels, responses, status, wall_s, run_dir, reason."""
+    import pandas as pd
+
+    rows = []
+    for result in outcomes:
+        row = dict(result.get("labels", {}))
+        row.update(result.get("responses", {}))
+        row["status"] = result.get("status", "failed")
+        row["wall_s"] = result.get("wall_s", math.nan)
+        row["run_dir"] = f"runs/{result['point_id']}"
+        row["reason"] = result.get("reason", "")
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def run_sweep_campaign(
+    test: str,
+    setups: list[SweepSetup],
+    out_dir: Path,
+    settings: RunnerSettings,
+    *,
+    executor: Executor,
+    progress: bool = True,
+    drop_failed: bool = False,
+    retry_failed: bool = False,
+    verify: bool = True,
+    plots: bool = True,
+    context: dict[str, Any] | None = None,
+) -> dict:
+    """Run every setup's sweep (all points in one parallel batch), fit, invert, verify."""
+    from cotcal.stats.curve import fit_polynomial, invert_curve
+
+    out_dir = Path(out_dir)
+    summary: dict[str, Any] = {
+        "test": test, "cotcal_version": __version__, **(context or {}),
+        "setups": {}, "calibrated": {}, "warnings": [],
+    }
+    with CampaignLock(out_dir):
+        sweep_specs = [spec for setup in setups for spec in setup.sweep]
+        batch = run_points(sweep_specs, out_dir, settings, executor=executor,
+                           progress=progress, retry_failed=retry_failed,
+                           description=f"{test} sweep")
+        by_id = {r["point_id"]: r for r in batch.results}
+        all_results = list(batch.results)
+        verify_specs: list[tuple[SweepSetup, PointSpec]] = []
+        for setup in setups:
+            entry: dict[str, Any] = {"pair": setup.pair, "factor": setup.factor,
+                                     "response": setup.response, "measured": setup.measured,
+                                     "notes": setup.notes}
+            summary["setups"][setup.name] = entry
+            rows = [by_id[s.point_id] for s in setup.sweep if s.point_id in by_id]
+            failed = [r for r in rows if r["status"] != "ok"]
+            entry["n_points"], entry["n_failed"] = len(rows), len(failed)
+            if failed:
+                reasons = "; ".join(f"runs/{r['point_id']}: {r['reason']}" for r in failed[:3])
+                summary["warnings"].append(f"{setup.name}: {len(failed)} failed point(s): {reasons}")
+                if not drop_failed:
+                    entry["error"] = (f"{len(failed)} sweep point(s) failed; fix them or pass "
+                                      "--drop-failed to fit the remaining points")
+                    continue
+            ok = [r for r in rows if r["status"] == "ok"]
+            x = [r["labels"][setup.factor] for r in ok]
+            y = [r["responses"][setup.response] for r in ok]
+            if len(set(x)) < 3:
+                entry["error"] = f"only {len(set(x))} distinct successful points; need 3"
+                continue
+            fit = fit_polynomial(x, y, degree=2)
+            entry["fit"] = {
+                "coefficients": {"1": fit.coefficients[0], setup.factor: fit.coefficients[1],
+                                 f"{setup.factor}^2": fit.coefficients[2]},
+                "r2": fit.r2, "equation": fit.equation(setup.factor, setup.response),
+            }
+            entry["points"] = [{setup.factor: xi, setup.response: yi} for xi, yi in zip(x, y)]
+            if setup.reference is not None:
+                devs = [(yi - setup.reference(xi)) / setup.reference(xi) * 100 for xi, yi in zip(x, y)]
+                entry["reference"] = {"formula": setup.reference_label,
+                                      "deviation_pct_min": min(devs), "deviation_pct_max": max(devs),
+                                      "per_point_pct": devs}
+            try:
+                inv = invert_curve(fit, setup.measured)
+            except Exception as err:  # StatsError: the measured value is out of the curve's reach
+                entry["error"] = str(err)
+                summary["warnings"].append(f"{setup.name}: {err}")
+                continue
+            entry["inversion"] = {"x": inv.x, "roots": list(inv.roots),
+                                  "extrapolated": inv.extrapolated, "range": list(inv.range)}
+            if inv.extrapolated:
+                summary["warnings"].append(
+                    f"{setup.name}: calibrated {setup.factor} = {inv.x:.4g} lies outside the swept "
+                    f"range {inv.range[0]:.4g}–{inv.range[1]:.4g} (extrapolated); widen the sweep")
+            entry["calibrated"] = inv.x
+            summary["calibrated"][f"{setup.pair}.{setup.factor}"] = round(inv.x, 6)
+            if verify:
+                verify_specs.append((setup, setup.make_point(round(inv.x, 6), "verify")))
+        if verify_specs:
+            vbatch = run_points([s for _, s in verify_specs], out_dir, settings, executor=executor,
+                                progress=progress, description=f"{test} verify")
+            vby_id = {r["point_id"]: r for r in vbatch.results}
+            all_results += vbatch.results
+            for setup, spec in verify_specs:
+                entry = summary["setups"][setup.name]
+                result = vby_id.get(spec.point_id)
+                if result is None or result["status"] != "ok":
+                    reason = result["reason"] if result else "not run"
+                    entry["verification"] = {"status": "failed", "reason": reason,
+                                             "run_dir": f"runs/{spec.point_id}"}
+                    summary["warnings"].append(f"{setup.name}: verification run failed: {reason}")
+                    continue
+                value = result["responses"][setup.response]
+                entry["verification"] = {
+                    "status": "ok", setup.factor: spec.labels[setup.factor],
+                    setup.response: value,
+                    "rel_error_pct": abs(value - setup.measured) / setup.measured * 100,
+                    "run_dir": f"runs/{spec.point_id}",
+                }
+        frame = results_frame(all_results)
+        frame.to_csv(out_dir / "results.csv", index=False)
+        summary["runs"] = _run_counts(all_results, batch)
+        summary["status"] = "ok" if all("calibrated" in e for e in summary["setups"].values()) \
+            else "incomplete"
+        if plots:
+            summary["plots"] = _plot_setups(setups, summary, out_dir)
+        write_json_atomic(out_dir / "summary.json", summary)
+    return summary
+
+
+def _run_counts(results: list[dict], batch: BatchOutcome) -> dict:
+    return {
+        "total": len(results),
+        "run_now": sum(1 for r in results if not r.get("cached")),
+        "reused": sum(1 for r in results if r.get("cached")),
+        "failed": sum(1 for r in results if r.get("status") != "ok"),
+        "liggghts_wall_s": round(sum(r.get("wall_s") or 0.0 for r in results), 3),
+    }
+
+
+def _plot_setups(setups: list[SweepSetup], summary: dict, out_dir: Path) -> dict[str, str]:
+    from cotcal.stats.curve import fit_polynomial
+    from cotcal.stats.plots import plot_curve
+
+    paths = {}
+    for setup in setups:
+        entry = summary["setups"][setup.name]
+        if "points" not in entry:
+            continue
+        x = [p[setup.factor] for p in entry["points"]]
+        y = [p[setup.response] for p in entry["points"]]
+        fit = fit_polynomial(x, y, degree=2)
+        path = out_dir / f"{setup.name}.png"
+        solution = None
+        if "verification" in entry and entry["verification"].get("status") == "ok":
+            solution = (entry["calibrated"], entry["verification"][setup.response])
+        elif "calibrated" in entry:
+            solution = (entry["calibrated"], setup.measured)
+        plot_curve(fit, x, y, target=setup.measured, solution=solution, path=path,
+                   xlabel=setup.factor_label, ylabel=setup.response_label,
+                   title=f"{summary['test']}: {setup.name}")
+        paths[setup.name] = path.name
+    return paths

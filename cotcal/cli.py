@@ -1,0 +1,242 @@
+"""cotcal's command line. Thin: parse options, call the library, map errors to exit codes.
+
+Exit codes: 0 ok · 1 campaign finished with failures · 2 bad input · 3 LIGGGHTS missing ·
+4 simulation failed · 5 unreadable output · 6 campaign locked · 130 interrupted.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from cotcal import __version__
+from cotcal.cli_common import emit_json, handle_errors
+from cotcal.cli_measure import app as measure_app
+from cotcal.cli_stats import design_app, fit_app, invert_app
+
+app = typer.Typer(
+    name="cotcal",
+    help=(
+        "Calibrate DEM contact parameters of bulk materials with LIGGGHTS.\n\n"
+        "Typical session:\n\n"
+        "  cotcal doctor                          # is LIGGGHTS usable?\n\n"
+        "  cotcal plan cases/cotton.toml drop     # runs, steps, time step, wall-time estimate\n\n"
+        "  cotcal run drop cases/cotton.toml      # sweep, fit, invert, verify → results.csv, "
+        "summary.json, PNG\n\n"
+        "  cotcal fit rsm table.csv --response Y --factors A,B,C,D   # statistics on any CSV"
+    ),
+    no_args_is_help=True,
+    rich_markup_mode=None,
+    pretty_exceptions_enable=False,
+)
+app.add_typer(design_app, name="design", help="Designs of experiments (Box–Behnken, steepest ascent, single factor).")
+app.add_typer(fit_app, name="fit", help="Fit polynomial curves and quadratic response surfaces with ANOVA.")
+app.add_typer(invert_app, name="invert", help="Solve a fitted curve or surface for a target response.")
+app.add_typer(measure_app, name="measure", help="Measure responses from existing dumps and photos.")
+
+CaseArg = Annotated[Path, typer.Argument(help="case file, e.g. cases/cotton.toml", show_default=False)]
+SetOpt = Annotated[
+    list[str] | None,
+    typer.Option("--set", help="override a case key: --set tests.drop.duration=0.5 (repeatable)"),
+]
+LiggghtsOpt = Annotated[
+    str | None, typer.Option("--liggghts", help="LIGGGHTS executable (else $COTCAL_LIGGGHTS, PATH)")
+]
+JsonOpt = Annotated[bool, typer.Option("--json", help="print the machine-readable summary to stdout")]
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"cotcal {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True,
+                                          help="print the version and exit")] = False,
+) -> None:
+    """cotcal root options."""
+
+
+@app.command()
+@handle_errors
+def doctor(liggghts: LiggghtsOpt = None, json_out: JsonOpt = False) -> None:
+    """Check that LIGGGHTS is installed and runs every feature cotcal's decks use.
+
+    Runs one tiny deck per feature (hertz, sjkr cohesion, rolling friction, multisphere,
+    mesh/surface, move/mesh) and exits non-zero with the install command if one fails.
+    """
+    from cotcal.config import resolve_executable
+    from cotcal.doctor import check_features
+
+    exe = resolve_executable(liggghts)
+    report = check_features(exe)
+    if json_out:
+        emit_json(report)
+    else:
+        typer.echo(f"LIGGGHTS: {report['executable']}  ({report['version']})")
+        for name, item in report["features"].items():
+            mark = "ok " if item["ok"] else "FAIL"
+            typer.echo(f"  [{mark}] {name:<16} {item.get('detail', '')}")
+    if not report["ok"]:
+        typer.echo("Some features are missing: sudo apt-get install -y liggghts", err=True)
+        raise typer.Exit(3)
+
+
+@app.command()
+@handle_errors
+def plan(case: CaseArg,
+         test: Annotated[str, typer.Argument(help="virtual test: drop")],
+         set_: SetOpt = None, json_out: JsonOpt = False) -> None:
+    """Show what `cotcal run TEST CASE` will cost: runs, atoms, time step, steps, wall time, disk.
+
+    Example: cotcal plan cases/cotton.toml drop
+    """
+    from cotcal.config import load_case
+    from cotcal.vtests import get_test
+
+    loaded = load_case(case, set_)
+    rows = get_test(test).plan(loaded)
+    jobs = os.cpu_count() or 1
+    total_runs = sum(r["runs"] for r in rows)
+    total_cpu = sum(r["runs"] * r["est_wall_s_per_run"] for r in rows)
+    payload = {"test": test, "case": str(case), "setups": rows, "total_runs": total_runs,
+               "est_cpu_s": total_cpu, "est_wall_s": total_cpu / jobs, "jobs": jobs,
+               "est_disk_mb": sum(r["runs"] * r["disk_mb_per_run"] for r in rows)}
+    if json_out:
+        emit_json(payload)
+        return
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"plan: {test} on {case}")
+    for column in rows[0]:
+        table.add_column(column.replace("_", " "))
+    for row in rows:
+        table.add_row(*[f"{v:.4g}" if isinstance(v, float) else str(v) for v in row.values()])
+    console = Console()
+    console.print(table)
+    console.print(f"{total_runs} runs, ≈ {total_cpu:.0f} CPU-s, ≈ {total_cpu / jobs:.0f} s wall "
+                  f"on {jobs} cores, ≈ {payload['est_disk_mb']:.1f} MB on disk")
+
+
+@app.command()
+@handle_errors
+def run(
+    test: Annotated[str, typer.Argument(help="virtual test: drop")],
+    case: CaseArg,
+    out: Annotated[Path | None, typer.Option(help="campaign directory [default: campaigns/<case>/<test>]")] = None,
+    jobs: Annotated[int, typer.Option(min=1, help="LIGGGHTS runs in parallel [default: cores]")] = 0,
+    set_: SetOpt = None,
+    liggghts: LiggghtsOpt = None,
+    timeout: Annotated[float | None, typer.Option(help="per-run timeout, s")] = None,
+    drop_failed: Annotated[bool, typer.Option(help="fit the successful points when some failed")] = False,
+    retry_failed: Annotated[bool, typer.Option(help="re-run points recorded as failed")] = False,
+    verify: Annotated[bool, typer.Option(help="re-run LIGGGHTS at the calibrated value")] = True,
+    plots: Annotated[bool, typer.Option(help="write PNG plots")] = True,
+    progress: Annotated[bool, typer.Option(help="progress bar on stderr")] = True,
+    json_out: JsonOpt = False,
+) -> None:
+    """Run a virtual test's calibration campaign: sweep → fit → invert measured value → verify.
+
+    Every simulation runs in OUT/runs/<hash>/; finished points are reused when you run the same
+    command again (interrupt it any time). Writes OUT/results.csv (one row per simulation),
+    OUT/summary.json (fits, inversions, verification, warnings) and one PNG per setup.
+
+    Example: cotcal run drop cases/cotton.toml --jobs 2
+    """
+    from cotcal.campaign import run_sweep_campaign
+    from cotcal.config import case_hash, load_case, resolve_executable
+    from cotcal.pipeline import LocalExecutor
+    from cotcal.runner import RunnerSettings
+    from cotcal.vtests import get_test
+
+    loaded = load_case(case, set_)
+    module = get_test(test)
+    exe = resolve_executable(liggghts, loaded)
+    out_dir = out or Path("campaigns") / loaded.case.name / test
+    settings = RunnerSettings(executable=exe, timeout_s=timeout or loaded.liggghts.timeout_s,
+                              mpi_ranks=loaded.liggghts.mpi_ranks)
+    summary = run_sweep_campaign(
+        test, module.sweep_setups(loaded), out_dir, settings,
+        executor=LocalExecutor(jobs or os.cpu_count() or 1), progress=progress,
+        drop_failed=drop_failed, retry_failed=retry_failed, verify=verify, plots=plots,
+        context={"case": str(case), "case_name": loaded.case.name, "case_hash": case_hash(loaded),
+                 "liggghts": exe, "out_dir": str(out_dir)},
+    )
+    if json_out:
+        emit_json(summary)
+    else:
+        _print_sweep_summary(summary, out_dir)
+    if summary["runs"]["failed"] or summary["status"] != "ok":
+        raise typer.Exit(1)
+
+
+def _print_sweep_summary(summary: dict, out_dir: Path) -> None:
+    typer.echo(f"{summary['test']}: {summary['runs']['total']} simulations "
+               f"({summary['runs']['run_now']} run now, {summary['runs']['reused']} reused, "
+               f"{summary['runs']['failed']} failed) → {out_dir}")
+    for name, entry in summary["setups"].items():
+        if "error" in entry:
+            typer.echo(f"  {name}: {entry['error']}")
+            continue
+        line = (f"  {name}: {entry['fit']['equation']} (R² = {entry['fit']['r2']:.4f}); "
+                f"measured {entry['measured']:g} → {entry['factor']} = {entry['calibrated']:.4f}")
+        if entry["inversion"]["extrapolated"]:
+            line += " [extrapolated]"
+        ver = entry.get("verification", {})
+        if ver.get("status") == "ok":
+            line += (f"; verification {ver[entry['response']]:.3f} "
+                     f"(error {ver['rel_error_pct']:.2f} %)")
+        typer.echo(line)
+        if "reference" in entry:
+            ref = entry["reference"]
+            typer.echo(f"    vs {ref['formula']}: {ref['deviation_pct_min']:+.1f} … "
+                       f"{ref['deviation_pct_max']:+.1f} %")
+    for warning in summary["warnings"]:
+        typer.echo(f"  warning: {warning}", err=True)
+
+
+@app.command()
+@handle_errors
+def status(out: Annotated[Path, typer.Argument(help="campaign directory")],
+           json_out: JsonOpt = False) -> None:
+    """Count finished, failed and unfinished points of a campaign directory."""
+    from cotcal.workspace import RESULT_NAME, RUNS_DIR, read_json
+
+    runs = sorted((out / RUNS_DIR).glob("*/")) if (out / RUNS_DIR).exists() else []
+    counts = {"ok": 0, "failed": 0, "unfinished": 0}
+    failed = []
+    for run_dir in runs:
+        result_path = run_dir / RESULT_NAME
+        if not result_path.exists():
+            counts["unfinished"] += 1
+            continue
+        result = read_json(result_path)
+        counts[result.get("status", "failed") if result.get("status") == "ok" else "failed"] += 1
+        if result.get("status") != "ok":
+            failed.append({"run_dir": str(run_dir), "reason": result.get("reason", "")})
+    payload = {"out": str(out), **counts, "failed_points": failed}
+    if json_out:
+        emit_json(payload)
+    else:
+        typer.echo(f"{out}: {counts['ok']} ok, {counts['failed']} failed, "
+                   f"{counts['unfinished']} unfinished")
+        for item in failed:
+            typer.echo(f"  {item['run_dir']}: {item['reason']}")
+
+
+def main() -> None:
+    try:
+        app()
+    except KeyboardInterrupt:
+        sys.exit(130)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,328 @@
+"""Case files: load ``cases/*.toml``, apply ``--set`` overrides, validate once, at the edge.
+
+Every value is SI (m, kg, s, Pa, J/m³). Validation errors become one :class:`ConfigError`
+paragraph that names the file, the dotted key, what was found, what was expected and how to fix
+it — never a traceback.
+"""
+
+from __future__ import annotations
+
+import difflib
+import hashlib
+import json
+import os
+import shutil
+import tomllib
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from cotcal.errors import ConfigError, MissingExecutable
+
+PositiveFloat = Annotated[float, Field(gt=0)]
+NonNegativeFloat = Annotated[float, Field(ge=0)]
+Fraction = Annotated[float, Field(gt=0, le=1)]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=False)
+
+
+# ---------------------------------------------------------------------------- materials & pairs
+class SizeClass(_Strict):
+    """One particle size class of a material: sphere diameter and its mass fraction."""
+
+    diameter: PositiveFloat = Field(description="sphere diameter, m")
+    mass_fraction: Fraction = Field(1.0, description="mass fraction of this class, 0..1")
+
+    @field_validator("diameter")
+    @classmethod
+    def _metres(cls, value: float) -> float:
+        if value > 5.0:
+            raise ValueError(f"{value} m is larger than 5 m; lengths are in metres (30 mm = 0.030)")
+        return value
+
+
+class Material(_Strict):
+    """Intrinsic properties of one material (particle or wall)."""
+
+    label: str = ""
+    youngs_modulus: PositiveFloat = Field(description="Young's modulus E, Pa")
+    poisson_ratio: float = Field(gt=-1.0, lt=0.5, description="Poisson ratio, (-1, 0.5)")
+    density: PositiveFloat = Field(description="particle density, kg/m³")
+    sizes: tuple[SizeClass, ...] = ()
+    source: str = ""
+
+    @property
+    def shear_modulus(self) -> float:
+        """G = E / (2 (1 + ν)), Pa (paper Eq. 1)."""
+        return self.youngs_modulus / (2.0 * (1.0 + self.poisson_ratio))
+
+    @model_validator(mode="after")
+    def _fractions_sum_to_one(self) -> Material:
+        if self.sizes:
+            total = sum(s.mass_fraction for s in self.sizes)
+            if abs(total - 1.0) > 1e-3:
+                raise ValueError(f"mass fractions of `sizes` add up to {total:.4f}, expected 1")
+        return self
+
+
+class PairProperties(_Strict):
+    """Contact properties of one material pair (unordered)."""
+
+    restitution: float = Field(gt=0.0, le=1.0, description="coefficient of restitution (0, 1]")
+    static_friction: NonNegativeFloat = Field(0.0, description="Coulomb friction coefficient")
+    rolling_friction: NonNegativeFloat = Field(0.0, description="rolling friction coefficient")
+    cohesion_energy_density: NonNegativeFloat = Field(
+        0.0, description="LIGGGHTS SJKR cohesion energy density k, J/m³"
+    )
+    source: str = ""
+
+
+# ---------------------------------------------------------------------------- virtual tests
+class DropSetup(_Strict):
+    """One specimen/plate combination of the drop test."""
+
+    name: str
+    specimen: str = Field(description="material name of the dropped sphere")
+    specimen_diameter: PositiveFloat = Field(description="sphere diameter, m")
+    plate: str = Field(description="material name of the impact plate")
+    plate_size: tuple[PositiveFloat, PositiveFloat, PositiveFloat] = Field(
+        description="plate length, width, thickness, m"
+    )
+    restitution_sweep: tuple[Annotated[float, Field(gt=0, le=1)], ...] = Field(min_length=3)
+    measured_rebound_mm: PositiveFloat
+    measured_source: str = ""
+
+    @field_validator("restitution_sweep")
+    @classmethod
+    def _distinct(cls, values: tuple[float, ...]) -> tuple[float, ...]:
+        if len(set(values)) < 3:
+            raise ValueError("needs at least 3 distinct restitution values for a quadratic fit")
+        return values
+
+
+class DropTest(_Strict):
+    """Drop test: rebound height after one impact (paper section 2.4.1)."""
+
+    drop_height: PositiveFloat = Field(0.300, description="height of the sphere bottom, m")
+    duration: PositiveFloat = Field(0.75, description="simulated time, s")
+    timestep_fraction: Fraction = Field(0.01, description="time step as a fraction of T_Rayleigh")
+    gravity: NonNegativeFloat = 9.81
+    setups: tuple[DropSetup, ...] = Field(min_length=1)
+
+
+class Tests(_Strict):
+    drop: DropTest | None = None
+
+
+class LiggghtsSettings(_Strict):
+    executable: str = "liggghts"
+    timeout_s: PositiveFloat = 3600.0
+    mpi_ranks: Annotated[int, Field(ge=1)] = 1
+
+
+class CaseInfo(_Strict):
+    name: str
+    description: str = ""
+    source: str = ""
+
+
+class Case(_Strict):
+    """A whole case file: material system, pair properties and virtual tests."""
+
+    case: CaseInfo
+    liggghts: LiggghtsSettings = LiggghtsSettings()
+    materials: dict[str, Material] = Field(min_length=1)
+    pairs: dict[str, PairProperties] = {}
+    tests: Tests = Tests()
+
+    @model_validator(mode="after")
+    def _references_exist(self) -> Case:
+        for key in self.pairs:
+            names = key.split("-")
+            if len(names) != 2 or any(n not in self.materials for n in names):
+                raise ValueError(
+                    f"pair key {key!r} must be 'MATERIAL-MATERIAL' with materials from "
+                    f"[materials] ({', '.join(self.materials)})"
+                )
+        if self.tests.drop:
+            for setup in self.tests.drop.setups:
+                for role in ("specimen", "plate"):
+                    name = getattr(setup, role)
+                    if name not in self.materials:
+                        raise ValueError(
+                            f"drop setup {setup.name!r}: {role} {name!r} is not a material "
+                            f"(known: {', '.join(self.materials)})"
+                        )
+        return self
+
+    def pair(self, a: str, b: str) -> PairProperties:
+        """Contact properties of the unordered pair (a, b)."""
+        for key in (f"{a}-{b}", f"{b}-{a}"):
+            if key in self.pairs:
+                return self.pairs[key]
+        raise ConfigError(
+            f"{self.case.name}: no [pairs.\"{a}-{b}\"] section; add one with at least `restitution`"
+        )
+
+
+# ---------------------------------------------------------------------------- loading
+def _format_location(loc: tuple) -> str:
+    return ".".join(str(part) for part in loc if not str(part).startswith("function-"))
+
+
+def _model_at(loc: tuple) -> type[BaseModel] | None:
+    """The pydantic model whose field list applies at ``loc`` (for "did you mean" hints)."""
+    model: Any = Case
+    for part in loc:
+        if not (isinstance(model, type) and issubclass(model, BaseModel)):
+            return None
+        field = model.model_fields.get(str(part))
+        if field is None:
+            continue  # a dict key (material name) or list index: stay on the value model
+        annotation = field.annotation
+        candidates = [annotation, *getattr(annotation, "__args__", ())]
+        nxt = None
+        for cand in candidates:
+            for sub in [cand, *getattr(cand, "__args__", ())]:
+                if isinstance(sub, type) and issubclass(sub, BaseModel):
+                    nxt = sub
+        if nxt is None:
+            return None
+        model = nxt
+    return model if isinstance(model, type) and issubclass(model, BaseModel) else None
+
+
+def _describe_error(err: dict) -> str:
+    loc = tuple(err["loc"])
+    key = _format_location(loc) or "(top level)"
+    found = err.get("input")
+    kind = err["type"]
+    if kind == "extra_forbidden":
+        parent = _model_at(loc[:-1])
+        hint = ""
+        if parent is not None:
+            close = difflib.get_close_matches(str(loc[-1]), list(parent.model_fields), n=1)
+            if close:
+                hint = f" — did you mean `{close[0]}`?"
+            allowed = ", ".join(parent.model_fields)
+            return f"key `{key}` is not known{hint} Allowed here: {allowed}."
+        return f"key `{key}` is not known{hint}."
+    if kind == "missing":
+        return f"key `{key}` is missing; add it (see cases/cotton.toml for an example)."
+    shown = repr(found) if not isinstance(found, dict) else "a table"
+    return f"key `{key}`: found {shown}; expected {err['msg'].removeprefix('Value error, ')}."
+
+
+def parse_overrides(assignments: list[str] | None) -> list[tuple[str, Any]]:
+    """Parse ``--set dotted.key=value`` strings; the value is read as TOML, else as a string."""
+    parsed = []
+    for item in assignments or []:
+        if "=" not in item:
+            raise ConfigError(f"--set {item!r}: expected KEY=VALUE, e.g. --set tests.drop.duration=0.5")
+        key, raw = item.split("=", 1)
+        try:
+            value = tomllib.loads(f"v = {raw}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = raw
+        parsed.append((key.strip(), value))
+    return parsed
+
+
+def _apply_override(data: dict, key: str, value: Any, source: str) -> None:
+    node: Any = data
+    parts = key.split(".")
+    for part in parts[:-1]:
+        if isinstance(node, list):
+            try:
+                node = node[int(part)]
+            except (ValueError, IndexError):
+                raise ConfigError(
+                    f"{source}: --set {key}: `{part}` is not a valid index of a list of {len(node)}"
+                ) from None
+            continue
+        node = node.setdefault(part, {})
+        if not isinstance(node, dict | list):
+            raise ConfigError(f"{source}: --set {key}: `{part}` is a value, not a table")
+    last = parts[-1]
+    if isinstance(node, list):
+        node[int(last)] = value
+    else:
+        node[last] = value
+
+
+def load_case(path: str | os.PathLike, overrides: list[str] | None = None) -> Case:
+    """Read, override and validate a case file.
+
+    Raises
+    ------
+    ConfigError
+        With one paragraph naming the file, the key(s), what was found and what was expected.
+    """
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: case file not found (cases/cotton.toml is the example)") from None
+    except OSError as err:
+        raise ConfigError(f"{path}: cannot read the case file ({err.strerror})") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise ConfigError(
+            f"{path}: not UTF-8 text (byte {err.start}); save the case file as UTF-8"
+        ) from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"{path}: not valid TOML: {err}") from None
+    for key, value in parse_overrides(overrides):
+        _apply_override(data, key, value, str(path))
+    try:
+        case = Case.model_validate(data)
+    except ValidationError as err:
+        problems = [_describe_error(e) for e in err.errors()]
+        shown = problems[:5]
+        more = f" (+{len(problems) - 5} more)" if len(problems) > 5 else ""
+        raise ConfigError(f"{path}: " + " ".join(shown) + more) from None
+    object.__setattr__(case, "_path", str(path))
+    object.__setattr__(case, "_hash", hashlib.sha1(json.dumps(data, sort_keys=True).encode()).hexdigest())
+    return case
+
+
+def case_path(case: Case) -> str:
+    return getattr(case, "_path", "<case>")
+
+
+def case_hash(case: Case) -> str:
+    """SHA-1 of the validated case content (with overrides), for provenance."""
+    return getattr(case, "_hash", "")
+
+
+def resolve_executable(explicit: str | None = None, case: Case | None = None) -> str:
+    """Find LIGGGHTS: ``--liggghts``, then ``$COTCAL_LIGGGHTS``, then the case, then ``PATH``."""
+    candidates = [
+        ("--liggghts", explicit),
+        ("COTCAL_LIGGGHTS", os.environ.get("COTCAL_LIGGGHTS")),
+        ("[liggghts] executable", case.liggghts.executable if case else None),
+        ("PATH", "liggghts"),
+    ]
+    for origin, candidate in candidates:
+        if not candidate:
+            continue
+        found = shutil.which(candidate)
+        if found:
+            return found
+        if origin != "PATH" and origin != "[liggghts] executable":
+            raise MissingExecutable(
+                f"LIGGGHTS executable {candidate!r} (from {origin}) not found or not executable"
+            )
+    raise MissingExecutable(
+        "LIGGGHTS not found (looked at --liggghts, $COTCAL_LIGGGHTS, the case's [liggghts] "
+        "executable and PATH). Install it with `sudo apt-get install -y liggghts` or `make setup`."
+    )
+
+
+ModelName = Literal["cdt", "epsd", "epsd2", "epsd3"]

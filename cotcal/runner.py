@@ -1,0 +1,164 @@
+"""The only module that spawns processes: run LIGGGHTS on one rendered run directory.
+
+A run counts as completed only if LIGGGHTS exited 0, its log holds the completion marker on a
+line of its own, there is no ``ERROR`` line, and stderr shows no ``MPI_ABORT`` (the notes: errors
+raised on one rank are lost from the log when stdout is redirected, hence ``stdbuf -oL``).
+Failures are returned as a :class:`RunRecord`, not raised: one bad point never stops a campaign.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from cotcal.parsers.log import parse_log
+
+DECK_NAME = "in.liggghts"
+LOG_NAME = "log.liggghts"
+LOG_TAIL_LINES = 20
+
+
+@dataclass(frozen=True)
+class RunnerSettings:
+    """How to launch LIGGGHTS. Plain data, so it pickles to any executor."""
+
+    executable: str
+    timeout_s: float = 3600.0
+    mpi_ranks: int = 1
+    variables: tuple[tuple[str, str], ...] = ()
+
+
+@dataclass(frozen=True)
+class RunRecord:
+    """Outcome of one LIGGGHTS process."""
+
+    returncode: int | None
+    wall_s: float
+    completed: bool
+    reason: str
+    log_tail: str
+    errors: tuple[str, ...] = ()
+    warnings: tuple[str, ...] = field(default_factory=tuple)
+
+
+# Children of every thread are tracked so Ctrl-C / SIGTERM can stop them (no orphans).
+_LIVE: set[subprocess.Popen] = set()
+_LIVE_LOCK = threading.Lock()
+
+
+def terminate_all(grace_s: float = 2.0) -> None:
+    """Stop every LIGGGHTS process this cotcal started (called on Ctrl-C / SIGTERM)."""
+    with _LIVE_LOCK:
+        procs = list(_LIVE)
+    for proc in procs:
+        _signal_group(proc, signal.SIGTERM)
+    deadline = time.monotonic() + grace_s
+    for proc in procs:
+        try:
+            proc.wait(max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            _signal_group(proc, signal.SIGKILL)
+
+
+def _signal_group(proc: subprocess.Popen, sig: int) -> None:
+    try:
+        os.killpg(proc.pid, sig)
+    except ProcessLookupError:
+        pass
+
+
+def build_argv(settings: RunnerSettings) -> list[str]:
+    """Command line for one run; ``-screen`` goes to a file because ``-screen none`` segfaults."""
+    argv = [settings.executable, "-in", DECK_NAME, "-log", LOG_NAME, "-echo", "log"]
+    for name, value in settings.variables:
+        argv += ["-var", name, value]
+    if settings.mpi_ranks > 1:
+        mpirun = shutil.which("mpirun") or "mpirun"
+        argv = [mpirun, "--allow-run-as-root", "-np", str(settings.mpi_ranks), *argv]
+    # stdbuf keeps rank-local error messages (lost otherwise); setpriv kills LIGGGHTS if cotcal
+    # itself is killed with -9, so no orphan keeps running.
+    prefix = []
+    if shutil.which("setpriv"):
+        prefix += ["setpriv", "--pdeathsig", "KILL"]
+    if shutil.which("stdbuf"):
+        prefix += ["stdbuf", "-oL"]
+    return prefix + argv
+
+
+def tail(text: str, lines: int = LOG_TAIL_LINES) -> str:
+    return "\n".join(text.rstrip("\n").splitlines()[-lines:])
+
+
+def run_liggghts(run_dir: Path, settings: RunnerSettings) -> RunRecord:
+    """Run ``in.liggghts`` inside ``run_dir``; stdout/stderr go to ``stdout.txt``/``stderr.txt``."""
+    run_dir = Path(run_dir)
+    argv = build_argv(settings)
+    start = time.monotonic()
+    with open(run_dir / "stdout.txt", "wb") as out, open(run_dir / "stderr.txt", "wb") as err:
+        try:
+            proc = subprocess.Popen(
+                argv, cwd=run_dir, stdout=out, stderr=err, stdin=subprocess.DEVNULL,
+                start_new_session=True,  # Ctrl-C reaches cotcal only; cotcal stops the children
+            )
+        except OSError as exc:
+            return RunRecord(None, 0.0, False, f"cannot start {argv[0]}: {exc.strerror}", "")
+        with _LIVE_LOCK:
+            _LIVE.add(proc)
+        timed_out = False
+        try:
+            proc.wait(timeout=settings.timeout_s)
+        except subprocess.TimeoutExpired:
+            timed_out = True
+            _signal_group(proc, signal.SIGKILL)
+            proc.wait()
+        finally:
+            with _LIVE_LOCK:
+                _LIVE.discard(proc)
+    wall = time.monotonic() - start
+    return judge_run(run_dir, proc.returncode, wall, timed_out, settings.timeout_s)
+
+
+def judge_run(run_dir: Path, returncode: int | None, wall: float, timed_out: bool,
+              timeout_s: float) -> RunRecord:
+    """Decide whether a finished process completed, from its exit status and its files."""
+    log_path = run_dir / LOG_NAME
+    log_text = log_path.read_text(errors="replace") if log_path.exists() else ""
+    stdout_text = (run_dir / "stdout.txt").read_text(errors="replace")
+    stderr_text = (run_dir / "stderr.txt").read_text(errors="replace")
+    log = parse_log(log_text or stdout_text)
+    # Rank-local errors reach only stdout (not the log) under MPI_Abort.
+    errors = list(log.errors) + [
+        line for line in stdout_text.splitlines() if line.startswith("ERROR") and line not in log.errors
+    ]
+    log_tail = tail(log_text or stdout_text)
+    if stderr_text.strip():
+        log_tail += "\n--- stderr ---\n" + tail(stderr_text, 8)
+    if timed_out:
+        reason = f"timeout after {timeout_s:g} s"
+    elif returncode is not None and returncode < 0:
+        reason = f"killed by signal {-returncode}"
+    elif errors:
+        reason = errors[0].strip()
+    elif "MPI_ABORT" in stderr_text:
+        reason = "MPI_ABORT (see stderr.txt)"
+    elif returncode != 0:
+        reason = f"exit code {returncode}"
+    elif not log.completed:
+        reason = "completion marker missing from the log (truncated run?)"
+    else:
+        reason = ""
+    return RunRecord(
+        returncode=returncode,
+        wall_s=wall,
+        completed=not reason,
+        reason=reason,
+        log_tail=log_tail,
+        errors=tuple(errors),
+        warnings=tuple(log.warnings),
+    )
