@@ -1,0 +1,66 @@
+"""Log and column parsers on small real LIGGGHTS fixtures (tests/data/liggghts)."""
+
+from __future__ import annotations
+
+import pytest
+
+from cotcal.errors import ParseError
+from cotcal.parsers.columns import parse_columns, read_columns
+from cotcal.parsers.log import parse_log, read_log
+
+
+def test_real_drop_log(data_dir):
+    log = read_log(data_dir / "liggghts" / "log.3.8.drop.1")
+    assert log.completed
+    assert log.errors == ()
+    assert len(log.runs) == 1
+    run = log.runs[0]
+    assert list(run) == ["Step", "Atoms", "KinEng"]
+    assert run["Step"][-1] == 19325
+    assert set(run["Atoms"]) == {1}
+
+
+def test_real_error_log(data_dir):
+    log = read_log(data_dir / "liggghts" / "log.3.8.unknown-command.1")
+    assert not log.completed
+    assert log.errors == ("ERROR: Unknown command: foo_bar 1 2 3 (./src/input.cpp:259)",)
+
+
+def test_echoed_print_command_is_not_completion():
+    assert not parse_log('print "COTCAL_RUN_COMPLETE"\n').completed
+    assert parse_log('print "COTCAL_RUN_COMPLETE"\nCOTCAL_RUN_COMPLETE\n').completed
+
+
+def test_truncated_run_keeps_rows():
+    text = "Step Atoms\n0 1\n10 1\n20"
+    log = parse_log(text)
+    assert list(log.runs[0]["Step"]) == [0, 10]
+    assert not log.completed
+
+
+def test_error_overrides_marker():
+    log = parse_log("COTCAL_RUN_COMPLETE\nERROR: boom\n")
+    assert not log.completed
+
+
+def test_real_trajectory(data_dir):
+    traj = read_columns(data_dir / "liggghts" / "trajectory.3.8.drop.1")
+    assert set(traj) == {"t", "gap", "vz"}
+    assert traj["gap"][0] == pytest.approx(0.3, abs=1e-6)
+    assert traj["gap"].min() < 0  # the impact is in the file
+
+
+def test_columns_errors(tmp_path):
+    with pytest.raises(ParseError, match="empty file"):
+        parse_columns("", "x.txt")
+    with pytest.raises(ParseError, match="no data rows"):
+        parse_columns("t gap vz\n", "x.txt")
+    with pytest.raises(ParseError, match="missing"):
+        read_columns(tmp_path / "none.txt")
+    with pytest.raises(ParseError, match="non-numeric"):
+        parse_columns("a b\n1 x\n", "x.txt")
+
+
+def test_columns_truncated_last_line():
+    cols = parse_columns("a b\n1 2\n3 4\n5", "x.txt")
+    assert list(cols["a"]) == [1, 3]

@@ -1,0 +1,70 @@
+"""Deck rendering, point hashing and the run-directory store."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from cotcal.config import load_case
+from cotcal.errors import CampaignLocked, RenderError
+from cotcal.render import COMPLETION_MARKER, render_deck
+from cotcal.vtests import drop
+from cotcal.workspace import CampaignLock, PointSpec, write_json_atomic
+
+
+def test_drop_deck_has_marker_switches_and_values(cotton_case_path):
+    case = load_case(cotton_case_path)
+    setup = case.tests.drop.setups[1]
+    spec = drop.make_point(case, setup, 0.31, "sweep")
+    deck = spec.files["in.liggghts"]
+    assert deck.rstrip().endswith(f'print "{COMPLETION_MARKER}"')
+    assert "soft_particles  yes" in deck and "hard_particles  yes" in deck
+    assert "peratomtypepair 2 0.31 0.31 0.31 0.31" in deck
+    assert "youngsModulus peratomtype 9790 2.0644e+11" in deck
+    assert "facet normal" in spec.files["plate.stl"]
+
+
+def test_gravity_off_removes_the_gravity_fix(cotton_case_path):
+    case = load_case(cotton_case_path)
+    spec = drop.make_point(case, case.tests.drop.setups[0], 0.3, "check", gravity=0.0,
+                           initial_velocity=-2.4, start_gap=0.01, duration=0.05)
+    assert "fix gravi" not in spec.files["in.liggghts"]
+    assert "vz -2.4" in spec.files["in.liggghts"]
+
+
+def test_missing_template_variable_is_a_render_error():
+    with pytest.raises(RenderError, match="drop.liggghts.j2.*undefined"):
+        render_deck("drop.liggghts.j2", {})
+
+
+def test_point_id_depends_on_inputs_only(cotton_case_path):
+    case = load_case(cotton_case_path)
+    setup = case.tests.drop.setups[0]
+    a = drop.make_point(case, setup, 0.3, "sweep")
+    b = drop.make_point(case, setup, 0.3, "verify")  # same inputs, other label: same point
+    c = drop.make_point(case, setup, 0.31, "sweep")
+    assert a.point_id == b.point_id != c.point_id
+    assert len(a.point_id) == 12
+
+
+def test_point_id_includes_measure_options():
+    a = PointSpec("drop", {}, {"in.liggghts": "x"})
+    b = PointSpec("drop", {}, {"in.liggghts": "x"}, {"velocity_ratio": True})
+    assert a.point_id != b.point_id
+
+
+def test_atomic_json_leaves_no_temp(tmp_path):
+    write_json_atomic(tmp_path / "r.json", {"x": float("nan"), "y": 1})
+    assert json.loads((tmp_path / "r.json").read_text()) == {"x": None, "y": 1}
+    assert [p.name for p in tmp_path.iterdir()] == ["r.json"]
+
+
+def test_lock_refuses_a_second_holder(tmp_path):
+    with CampaignLock(tmp_path):
+        # a second open file description on the same lock file conflicts, like another process
+        with pytest.raises(CampaignLocked, match="in use by cotcal"):
+            with CampaignLock(tmp_path):
+                pass
+    with CampaignLock(tmp_path):  # released
+        pass

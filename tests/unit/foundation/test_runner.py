@@ -1,0 +1,69 @@
+"""Runner failure paths with a fake binary (the real one cannot be made to fail on demand)."""
+
+from __future__ import annotations
+
+import pytest
+
+from cotcal.config import resolve_executable
+from cotcal.errors import MissingExecutable
+from cotcal.runner import RunnerSettings, run_liggghts
+
+
+def _run(tmp_path, exe, mode, monkeypatch, timeout=30.0):
+    monkeypatch.setenv("FAKE_LIGGGHTS_MODE", mode)
+    run_dir = tmp_path / mode
+    run_dir.mkdir()
+    (run_dir / "in.liggghts").write_text("# fake\n")
+    return run_liggghts(run_dir, RunnerSettings(executable=exe, timeout_s=timeout))
+
+
+def test_ok(tmp_path, fake_liggghts, monkeypatch):
+    record = _run(tmp_path, fake_liggghts, "ok", monkeypatch)
+    assert record.completed and record.returncode == 0 and record.reason == ""
+
+
+def test_liggghts_error_line(tmp_path, fake_liggghts, monkeypatch):
+    record = _run(tmp_path, fake_liggghts, "error", monkeypatch)
+    assert not record.completed
+    assert record.reason.startswith("ERROR: Unknown command")
+    assert "foo_bar" in record.log_tail
+
+
+def test_nonzero_exit(tmp_path, fake_liggghts, monkeypatch):
+    record = _run(tmp_path, fake_liggghts, "exit3", monkeypatch)
+    assert not record.completed and record.reason == "exit code 3"
+
+
+def test_missing_marker(tmp_path, fake_liggghts, monkeypatch):
+    record = _run(tmp_path, fake_liggghts, "nomarker", monkeypatch)
+    assert not record.completed and "completion marker" in record.reason
+
+
+def test_segfault(tmp_path, fake_liggghts, monkeypatch):
+    record = _run(tmp_path, fake_liggghts, "segfault", monkeypatch)
+    assert not record.completed
+    assert "signal" in record.reason or "exit code" in record.reason
+
+
+def test_timeout_kills_the_process(tmp_path, fake_liggghts, monkeypatch):
+    record = _run(tmp_path, fake_liggghts, "hang", monkeypatch, timeout=1.0)
+    assert not record.completed
+    assert record.reason == "timeout after 1 s"
+    assert record.wall_s < 10
+
+
+def test_missing_binary_at_run_time(tmp_path):
+    run_dir = tmp_path / "r"
+    run_dir.mkdir()
+    (run_dir / "in.liggghts").write_text("")
+    record = run_liggghts(run_dir, RunnerSettings(executable=str(tmp_path / "none")))
+    assert not record.completed and "cannot start" in record.reason or "exit code" in record.reason
+
+
+def test_missing_binary_is_found_before_running(tmp_path, monkeypatch):
+    monkeypatch.delenv("COTCAL_LIGGGHTS", raising=False)
+    with pytest.raises(MissingExecutable, match="from --liggghts"):
+        resolve_executable(str(tmp_path / "nowhere"))
+    monkeypatch.setenv("COTCAL_LIGGGHTS", "/no/such/liggghts")
+    with pytest.raises(MissingExecutable, match="COTCAL_LIGGGHTS"):
+        resolve_executable()
