@@ -47,6 +47,11 @@ LiggghtsOpt = Annotated[
     str | None, typer.Option("--liggghts", help="LIGGGHTS executable (else $COTCAL_LIGGGHTS, PATH)")
 ]
 JsonOpt = Annotated[bool, typer.Option("--json", help="print the machine-readable summary to stdout")]
+UseOpt = Annotated[
+    list[Path] | None,
+    typer.Option("--use", help="take calibrated values from an earlier campaign's summary.json "
+                               "(or its directory), e.g. --use campaigns/cotton/drop (repeatable)"),
+]
 
 
 def _version(value: bool) -> None:
@@ -128,11 +133,12 @@ def plan(case: CaseArg,
 @app.command()
 @handle_errors
 def run(
-    test: Annotated[str, typer.Argument(help="virtual test: drop")],
+    test: Annotated[str, typer.Argument(help="virtual test: drop | incline | roll")],
     case: CaseArg,
     out: Annotated[Path | None, typer.Option(help="campaign directory [default: campaigns/<case>/<test>]")] = None,
-    jobs: Annotated[int, typer.Option(min=1, help="LIGGGHTS runs in parallel [default: cores]")] = 0,
+    jobs: Annotated[int | None, typer.Option(min=1, help="LIGGGHTS runs in parallel [default: cores]")] = None,
     set_: SetOpt = None,
+    use: UseOpt = None,
     liggghts: LiggghtsOpt = None,
     timeout: Annotated[float | None, typer.Option(help="per-run timeout, s")] = None,
     drop_failed: Annotated[bool, typer.Option(help="fit the successful points when some failed")] = False,
@@ -151,12 +157,12 @@ def run(
     Example: cotcal run drop cases/cotton.toml --jobs 2
     """
     from cotcal.campaign import run_sweep_campaign
-    from cotcal.config import case_hash, load_case, resolve_executable
+    from cotcal.config import calibrated_overrides, case_hash, load_case, resolve_executable
     from cotcal.pipeline import LocalExecutor
     from cotcal.runner import RunnerSettings
     from cotcal.vtests import get_test
 
-    loaded = load_case(case, set_)
+    loaded = load_case(case, calibrated_overrides(use) + list(set_ or []))
     module = get_test(test)
     exe = resolve_executable(liggghts, loaded)
     out_dir = out or Path("campaigns") / loaded.case.name / test

@@ -1,0 +1,160 @@
+"""`make bench`: cotcal's overhead next to bare LIGGGHTS, parallel speed-up, parse throughput.
+
+Not part of `make test` (timings are not assertions). Prints a table and writes
+``bench-results.json`` in the current directory.
+
+1. one drop run: `cotcal` point execution (write, run, parse, measure, result.json) vs the bare
+   `liggghts -in` time of the same rendered deck;
+2. 8 drop points through the pipeline with 1 and 2 jobs (speed-up), and the same 8 decks run bare
+   by `xargs -P` at the same parallelism (overhead ratio);
+3. the whole `cotcal run drop` CLI campaign (22 runs, fits, plots, Python start-up) vs its decks
+   run bare with `xargs -P 2`;
+4. dump parsing: a 200 k-atom, 2-frame text dump, MB/s and peak memory (one frame).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+import tracemalloc
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT))
+
+from cotcal.config import load_case, resolve_executable  # noqa: E402
+from cotcal.pipeline import LocalExecutor, run_points  # noqa: E402
+from cotcal.runner import RunnerSettings  # noqa: E402
+from cotcal.vtests import drop  # noqa: E402
+
+CASE = ROOT / "cases" / "cotton.toml"
+
+
+def bare_runs(deck_dirs: list[Path], exe: str, jobs: int) -> float:
+    """Wall time of running every deck with plain LIGGGHTS, `jobs` at a time (xargs -P)."""
+    for d in deck_dirs:
+        for name in ("log.liggghts", "trajectory.txt"):
+            (d / name).unlink(missing_ok=True)
+    script = f'cd "$1" && exec {exe} -in in.liggghts -log log.liggghts > /dev/null 2>&1'
+    start = time.perf_counter()
+    subprocess.run(["xargs", "-P", str(jobs), "-I{}", "sh", "-c", script, "_", "{}"],
+                   input="\n".join(str(d) for d in deck_dirs), text=True, check=True)
+    return time.perf_counter() - start
+
+
+def write_decks(specs, where: Path) -> list[Path]:
+    dirs = []
+    for spec in specs:
+        d = where / spec.point_id
+        d.mkdir(parents=True, exist_ok=True)
+        for name, text in spec.files.items():
+            (d / name).write_text(text)
+        dirs.append(d)
+    return dirs
+
+
+def pipeline_time(specs, exe: str, jobs: int) -> float:
+    with tempfile.TemporaryDirectory() as tmp:
+        start = time.perf_counter()
+        batch = run_points(specs, Path(tmp), RunnerSettings(exe), executor=LocalExecutor(jobs),
+                           progress=False)
+        elapsed = time.perf_counter() - start
+        assert batch.n_failed == 0, [r["reason"] for r in batch.results]
+    return elapsed
+
+
+def best_of(n: int, fn) -> float:
+    return min(fn() for _ in range(n))
+
+
+def dump_throughput() -> dict:
+    from cotcal.parsers.dump import iter_dump
+
+    n = 200_000
+    rng = np.random.default_rng(1)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "big.dump"
+        with open(path, "w") as handle:
+            for step in (0, 1000):
+                handle.write(f"ITEM: TIMESTEP\n{step}\nITEM: NUMBER OF ATOMS\n{n}\n")
+                handle.write("ITEM: BOX BOUNDS ff ff ff\n0 1\n0 1\n0 1\n")
+                handle.write("ITEM: ATOMS id type x y z vx vy vz radius\n")
+                table = np.column_stack([np.arange(1, n + 1), np.ones(n), rng.random((n, 6)),
+                                         np.full(n, 0.0025)])
+                np.savetxt(handle, table, fmt=["%d", "%d"] + ["%.8g"] * 7)
+        size_mb = path.stat().st_size / 1e6
+        frames = 0
+        start = time.perf_counter()
+        for _ in iter_dump(path):
+            frames += 1
+        elapsed = time.perf_counter() - start
+        tracemalloc.start()
+        for snapshot in iter_dump(path):
+            del snapshot
+        _, peak = tracemalloc.get_traced_memory()
+        tracemalloc.stop()
+    frame_mb = size_mb / 2
+    return {"dump_mb": round(size_mb, 1), "frames": frames, "parse_s": round(elapsed, 3),
+            "mb_per_s": round(size_mb / elapsed, 1), "peak_mem_mb": round(peak / 1e6, 1),
+            "one_frame_arrays_mb": round(n * 9 * 8 / 1e6, 1), "one_frame_text_mb": round(frame_mb, 1)}
+
+
+def main() -> None:
+    exe = resolve_executable()
+    case = load_case(CASE)
+    setup = case.tests.drop.setups[1]
+    values = [0.27, 0.28, 0.29, 0.30, 0.31, 0.32, 0.33, 0.34]
+    specs = [drop.make_point(case, setup, e, "bench") for e in values]
+    report: dict = {"cores": os.cpu_count()}
+
+    with tempfile.TemporaryDirectory() as tmp:
+        one = write_decks(specs[:1], Path(tmp) / "one")
+        report["one_run_bare_s"] = round(best_of(3, lambda: bare_runs(one, exe, 1)), 3)
+    report["one_run_cotcal_s"] = round(best_of(3, lambda: pipeline_time(specs[:1], exe, 1)), 3)
+    report["one_run_ratio"] = round(report["one_run_cotcal_s"] / report["one_run_bare_s"], 3)
+
+    with tempfile.TemporaryDirectory() as tmp:
+        dirs = write_decks(specs, Path(tmp))
+        for jobs in (1, 2):
+            report[f"8_bare_jobs{jobs}_s"] = round(best_of(2, lambda j=jobs: bare_runs(dirs, exe, j)), 3)
+    for jobs in (1, 2):
+        report[f"8_cotcal_jobs{jobs}_s"] = round(best_of(2, lambda j=jobs: pipeline_time(specs, exe, j)), 3)
+        report[f"8_ratio_jobs{jobs}"] = round(report[f"8_cotcal_jobs{jobs}_s"] / report[f"8_bare_jobs{jobs}_s"], 3)
+    report["speedup_2_jobs"] = round(report["8_cotcal_jobs1_s"] / report["8_cotcal_jobs2_s"], 3)
+
+    # the whole CLI campaign, fresh, versus its own decks run bare at the same parallelism
+    all_specs = [spec for s in drop.sweep_setups(case) for spec in s.sweep]
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "campaign"
+        start = time.perf_counter()
+        subprocess.run([str(ROOT / ".venv" / "bin" / "cotcal"), "run", "drop", str(CASE),
+                        "--out", str(out), "--jobs", "2", "--no-progress"], check=True,
+                       stdout=subprocess.DEVNULL)
+        report["campaign_cotcal_s"] = round(time.perf_counter() - start, 3)
+        decks = sorted(p for p in (out / "runs").iterdir())
+        for d in decks:
+            for name in list(d.iterdir()):
+                if name.name not in ("in.liggghts", "plate.stl"):
+                    name.unlink()
+        report["campaign_decks"] = len(decks)
+        report["campaign_bare_s"] = round(bare_runs(decks, exe, 2), 3)
+        report["campaign_ratio"] = round(report["campaign_cotcal_s"] / report["campaign_bare_s"], 3)
+        shutil.rmtree(out)
+    report["sweep_points"] = len(all_specs)
+    report["dump"] = dump_throughput()
+
+    width = max(len(k) for k in report)
+    for key, value in report.items():
+        print(f"{key:<{width}}  {value}")
+    Path("bench-results.json").write_text(json.dumps(report, indent=2))
+
+
+if __name__ == "__main__":
+    main()
