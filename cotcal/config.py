@@ -81,26 +81,30 @@ class PairProperties(_Strict):
 
 
 # ---------------------------------------------------------------------------- virtual tests
-class DropSetup(_Strict):
-    """One specimen/plate combination of the drop test."""
+class _PairSetup(_Strict):
+    """A specimen/plate combination of a single-pair test (drop, incline, roll)."""
 
     name: str
-    specimen: str = Field(description="material name of the dropped sphere")
-    specimen_diameter: PositiveFloat = Field(description="sphere diameter, m")
-    plate: str = Field(description="material name of the impact plate")
+    specimen: str = Field(description="material name of the specimen")
+    plate: str = Field(description="material name of the plate")
     plate_size: tuple[PositiveFloat, PositiveFloat, PositiveFloat] = Field(
         description="plate length, width, thickness, m"
     )
-    restitution_sweep: tuple[Annotated[float, Field(gt=0, le=1)], ...] = Field(min_length=3)
-    measured_rebound_mm: PositiveFloat
     measured_source: str = ""
 
-    @field_validator("restitution_sweep")
-    @classmethod
-    def _distinct(cls, values: tuple[float, ...]) -> tuple[float, ...]:
-        if len(set(values)) < 3:
-            raise ValueError("needs at least 3 distinct restitution values for a quadratic fit")
-        return values
+
+def _three_distinct(values: tuple[float, ...]) -> tuple[float, ...]:
+    if len(set(values)) < 3:
+        raise ValueError("needs at least 3 distinct values for a quadratic fit")
+    return values
+
+
+class DropSetup(_PairSetup):
+    specimen_diameter: PositiveFloat = Field(description="sphere diameter, m")
+    restitution_sweep: tuple[Annotated[float, Field(gt=0, le=1)], ...] = Field(min_length=3)
+    measured_rebound_mm: PositiveFloat
+
+    _distinct = field_validator("restitution_sweep")(_three_distinct)
 
 
 class DropTest(_Strict):
@@ -113,8 +117,54 @@ class DropTest(_Strict):
     setups: tuple[DropSetup, ...] = Field(min_length=1)
 
 
+class InclineSetup(_PairSetup):
+    specimen_size: tuple[PositiveFloat, PositiveFloat] = Field(
+        description="length, width of the rigid specimen raft, m")
+    specimen_sphere_diameter: PositiveFloat = Field(description="diameter of the raft's spheres, m")
+    friction_sweep: tuple[Annotated[float, Field(ge=0)], ...] = Field(min_length=3)
+    measured_angle_deg: Annotated[float, Field(gt=0, lt=90)]
+
+    _distinct = field_validator("friction_sweep")(_three_distinct)
+
+
+class InclineTest(_Strict):
+    """Tilting-plate test: slide angle of a rigid specimen (paper section 2.4.2)."""
+
+    tilt_rate_deg_s: PositiveFloat = 2.0
+    max_angle_deg: Annotated[float, Field(gt=0, lt=90)] = 50.0
+    onset_displacement: PositiveFloat = Field(0.002, description="relative slide that counts, m")
+    settle_time: NonNegativeFloat = 0.3
+    timestep_fraction: Fraction = 0.1
+    gravity: PositiveFloat = 9.81
+    setups: tuple[InclineSetup, ...] = Field(min_length=1)
+
+
+class RollSetup(_PairSetup):
+    specimen_diameter: PositiveFloat = Field(description="sphere diameter, m")
+    rolling_sweep: tuple[Annotated[float, Field(ge=0)], ...] = Field(min_length=3)
+    measured_distance_mm: PositiveFloat
+
+    _distinct = field_validator("rolling_sweep")(_three_distinct)
+
+
+class RollTest(_Strict):
+    """Ramp-and-floor rolling test: horizontal rolling distance (paper section 2.4.3)."""
+
+    slope_angle_deg: Annotated[float, Field(gt=0, lt=90)] = 30.0
+    release_distance: PositiveFloat = Field(0.030, description="release point up the slope, m")
+    rolling_model: Literal["cdt", "epsd", "epsd2", "epsd3"] = "epsd2"
+    rolling_damping: NonNegativeFloat = 0.0
+    stop_speed: PositiveFloat = Field(1e-3, description="speed below which the sphere stopped, m/s")
+    max_time: PositiveFloat = 5.0
+    timestep_fraction: Fraction = 0.05
+    gravity: PositiveFloat = 9.81
+    setups: tuple[RollSetup, ...] = Field(min_length=1)
+
+
 class Tests(_Strict):
     drop: DropTest | None = None
+    incline: InclineTest | None = None
+    roll: RollTest | None = None
 
 
 class LiggghtsSettings(_Strict):
@@ -147,13 +197,14 @@ class Case(_Strict):
                     f"pair key {key!r} must be 'MATERIAL-MATERIAL' with materials from "
                     f"[materials] ({', '.join(self.materials)})"
                 )
-        if self.tests.drop:
-            for setup in self.tests.drop.setups:
+        for test_name in ("drop", "incline", "roll"):
+            test = getattr(self.tests, test_name)
+            for setup in test.setups if test else ():
                 for role in ("specimen", "plate"):
                     name = getattr(setup, role)
                     if name not in self.materials:
                         raise ValueError(
-                            f"drop setup {setup.name!r}: {role} {name!r} is not a material "
+                            f"{test_name} setup {setup.name!r}: {role} {name!r} is not a material "
                             f"(known: {', '.join(self.materials)})"
                         )
         return self
@@ -210,10 +261,13 @@ def _describe_error(err: dict) -> str:
             allowed = ", ".join(parent.model_fields)
             return f"key `{key}` is not known{hint} Allowed here: {allowed}."
         return f"key `{key}` is not known{hint}."
+    if kind == "missing" and loc and isinstance(loc[-1], int):
+        return f"key `{_format_location(loc[:-1])}` has too few entries (entry {loc[-1]} is missing)."
     if kind == "missing":
         return f"key `{key}` is missing; add it (see cases/cotton.toml for an example)."
     shown = repr(found) if not isinstance(found, dict) else "a table"
-    return f"key `{key}`: found {shown}; expected {err['msg'].removeprefix('Value error, ')}."
+    expected = err["msg"].removeprefix("Value error, ").removeprefix("Input should be ")
+    return f"key `{key}`: found {shown}; expected {expected}."
 
 
 def parse_overrides(assignments: list[str] | None) -> list[tuple[str, Any]]:
@@ -253,6 +307,37 @@ def _apply_override(data: dict, key: str, value: Any, source: str) -> None:
         node[last] = value
 
 
+def calibrated_overrides(summary_paths: list[str | os.PathLike] | None) -> list[str]:
+    """``--set`` assignments that apply the calibrated values of earlier campaigns.
+
+    Each summary.json holds ``"calibrated": {"residue-steel.restitution": 0.343, ...}``.
+    """
+    assignments = []
+    for path in summary_paths or []:
+        path = Path(path)
+        if path.is_dir():
+            path = path / "summary.json"
+        try:
+            calibrated = json.loads(path.read_text()).get("calibrated", {})
+        except FileNotFoundError:
+            raise ConfigError(f"--use {path}: no such summary (run that campaign first)") from None
+        except (json.JSONDecodeError, AttributeError):
+            raise ConfigError(f"--use {path}: not a cotcal summary.json") from None
+        for key, value in calibrated.items():
+            assignments.append(f"{key}={value!r}")
+    return assignments
+
+
+def _orient_pair_keys(data: dict, key: str) -> str:
+    """Map ``pairs.b-a.x`` to the case's own spelling ``pairs.a-b.x``."""
+    parts = key.split(".")
+    if len(parts) >= 2 and parts[0] == "pairs" and parts[1] not in data.get("pairs", {}):
+        a, _, b = parts[1].partition("-")
+        if f"{b}-{a}" in data.get("pairs", {}):
+            parts[1] = f"{b}-{a}"
+    return ".".join(parts)
+
+
 def load_case(path: str | os.PathLike, overrides: list[str] | None = None) -> Case:
     """Read, override and validate a case file.
 
@@ -279,7 +364,7 @@ def load_case(path: str | os.PathLike, overrides: list[str] | None = None) -> Ca
     except tomllib.TOMLDecodeError as err:
         raise ConfigError(f"{path}: not valid TOML: {err}") from None
     for key, value in parse_overrides(overrides):
-        _apply_override(data, key, value, str(path))
+        _apply_override(data, _orient_pair_keys(data, key), value, str(path))
     try:
         case = Case.model_validate(data)
     except ValidationError as err:
@@ -324,5 +409,3 @@ def resolve_executable(explicit: str | None = None, case: Case | None = None) ->
         "executable and PATH). Install it with `sudo apt-get install -y liggghts` or `make setup`."
     )
 
-
-ModelName = Literal["cdt", "epsd", "epsd2", "epsd3"]

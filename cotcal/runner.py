@@ -124,6 +124,25 @@ def run_liggghts(run_dir: Path, settings: RunnerSettings) -> RunRecord:
     return judge_run(run_dir, proc.returncode, wall, timed_out, settings.timeout_s)
 
 
+def thermo_problem(log) -> str:
+    """Silent failures LIGGGHTS does not report: lost particles and NaN/inf thermo values.
+
+    With ``boundary f`` LIGGGHTS deletes particles that leave the domain without any error
+    (exit 0), so the ``Atoms`` column is compared with its maximum (insertion only adds).
+    """
+    import numpy as np
+
+    for run in log.runs:
+        for name, values in run.items():
+            if not np.all(np.isfinite(values)):
+                return f"simulation diverged: non-finite {name} in the thermo output"
+        atoms = run.get("Atoms")
+        if atoms is not None and len(atoms) and atoms[-1] < atoms.max():
+            return (f"particles lost: {int(atoms.max())} → {int(atoms[-1])} atoms "
+                    "(left the domain or blew apart)")
+    return ""
+
+
 def judge_run(run_dir: Path, returncode: int | None, wall: float, timed_out: bool,
               timeout_s: float) -> RunRecord:
     """Decide whether a finished process completed, from its exit status and its files."""
@@ -152,7 +171,7 @@ def judge_run(run_dir: Path, returncode: int | None, wall: float, timed_out: boo
     elif not log.completed:
         reason = "completion marker missing from the log (truncated run?)"
     else:
-        reason = ""
+        reason = thermo_problem(log)
     return RunRecord(
         returncode=returncode,
         wall_s=wall,

@@ -64,3 +64,20 @@ def test_columns_errors(tmp_path):
 def test_columns_truncated_last_line():
     cols = parse_columns("a b\n1 2\n3 4\n5", "x.txt")
     assert list(cols["a"]) == [1, 3]
+
+
+def test_lost_particles_and_nan_are_failures(tmp_path):
+    from cotcal.runner import judge_run
+
+    run_dir = tmp_path
+    (run_dir / "stdout.txt").write_text("")
+    (run_dir / "stderr.txt").write_text("")
+    body = "Step Atoms KinEng\n0 19 0.1\n100 19 0.1\n200 {atoms} {ke}\nLoop time of 1\nCOTCAL_RUN_COMPLETE\n"
+    (run_dir / "log.liggghts").write_text(body.format(atoms=12, ke=0.1))
+    record = judge_run(run_dir, 0, 1.0, False, 10)
+    assert not record.completed and record.reason.startswith("particles lost: 19 → 12")
+    (run_dir / "log.liggghts").write_text(body.format(atoms=19, ke="nan"))
+    record = judge_run(run_dir, 0, 1.0, False, 10)
+    assert not record.completed and "diverged" in record.reason
+    (run_dir / "log.liggghts").write_text(body.format(atoms=19, ke=0.2))
+    assert judge_run(run_dir, 0, 1.0, False, 10).completed
