@@ -146,6 +146,8 @@ def run(
     verify: Annotated[bool, typer.Option(help="re-run LIGGGHTS at the calibrated value")] = True,
     plots: Annotated[bool, typer.Option(help="write PNG plots")] = True,
     progress: Annotated[bool, typer.Option(help="progress bar on stderr")] = True,
+    executor: Annotated[str, typer.Option(help="where points run: local | dask")] = "local",
+    scheduler: Annotated[str | None, typer.Option(help="Dask scheduler address, with --executor dask")] = None,
     json_out: JsonOpt = False,
 ) -> None:
     """Run a virtual test's calibration campaign: sweep → fit → invert measured value → verify.
@@ -158,7 +160,7 @@ def run(
     """
     from cotcal.campaign import run_sweep_campaign
     from cotcal.config import calibrated_overrides, case_hash, load_case, resolve_executable
-    from cotcal.pipeline import LocalExecutor
+    from cotcal.executors import make_executor
     from cotcal.runner import RunnerSettings
     from cotcal.vtests import get_test
 
@@ -170,7 +172,7 @@ def run(
                               mpi_ranks=loaded.liggghts.mpi_ranks)
     summary = run_sweep_campaign(
         test, module.sweep_setups(loaded), out_dir, settings,
-        executor=LocalExecutor(jobs or os.cpu_count() or 1), progress=progress,
+        executor=make_executor(executor, jobs or os.cpu_count() or 1, scheduler), progress=progress,
         drop_failed=drop_failed, retry_failed=retry_failed, verify=verify, plots=plots,
         context={"case": str(case), "case_name": loaded.case.name, "case_hash": case_hash(loaded),
                  "liggghts": exe, "out_dir": str(out_dir)},
