@@ -1,0 +1,86 @@
+"""Interruptions never lose work: kill -9 / SIGTERM mid-campaign, rerun, every point once."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tests.conftest import ROOT
+
+pytestmark = pytest.mark.liggghts
+
+SMALL = [
+    "--set", "tests.drop.setups.0.restitution_sweep=[0.25, 0.27, 0.29, 0.31, 0.33]",
+    "--set", "tests.drop.setups.1.restitution_sweep=[0.28, 0.30, 0.32, 0.34, 0.36]",
+]
+
+
+def _cotcal(out: Path, *extra: str) -> list[str]:
+    return [sys.executable, "-m", "cotcal", "run", "drop", str(ROOT / "cases" / "cotton.toml"),
+            "--out", str(out), "--jobs", "1", "--no-plots", "--no-progress", *SMALL, *extra]
+
+
+def _results(out: Path) -> dict[str, float]:
+    return {p.parent.name: p.stat().st_mtime_ns for p in (out / "runs").glob("*/result.json")}
+
+
+def _wait_for_results(proc, out: Path, count: int, timeout: float = 60.0) -> None:
+    deadline = time.monotonic() + timeout
+    while len(_results(out)) < count:
+        assert proc.poll() is None, "campaign ended before it could be interrupted"
+        assert time.monotonic() < deadline
+        time.sleep(0.05)
+
+
+def _liggghts_children(out: Path) -> list[int]:
+    """PIDs of LIGGGHTS processes whose working directory is inside ``out``."""
+    pids = []
+    for proc_dir in Path("/proc").iterdir():
+        if not proc_dir.name.isdigit():
+            continue
+        try:
+            cwd = os.readlink(proc_dir / "cwd")
+            comm = (proc_dir / "comm").read_text().strip()
+        except OSError:
+            continue
+        if comm.startswith("liggghts") and cwd.startswith(str(out)):
+            pids.append(int(proc_dir.name))
+    return pids
+
+
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM], ids=["kill-9", "sigterm"])
+def test_interrupted_campaign_resumes_without_rerunning(tmp_path, sig, liggghts_executable):
+    out = tmp_path / "campaign"
+    proc = subprocess.Popen(_cotcal(out), cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    _wait_for_results(proc, out, 3)
+    proc.send_signal(sig)
+    proc.wait(timeout=30)
+    if sig == signal.SIGTERM:
+        assert proc.returncode == 130, proc.stderr.read().decode()
+        assert b"run the same command again" in proc.stderr.read()
+    time.sleep(0.3)
+    assert _liggghts_children(out) == [], "LIGGGHTS kept running after cotcal was stopped"
+    before = _results(out)
+    assert 3 <= len(before) < 12
+
+    done = subprocess.run(_cotcal(out, "--json"), cwd=ROOT, capture_output=True, timeout=120)
+    assert done.returncode == 0, done.stderr.decode()
+    summary = json.loads(done.stdout)
+    after = _results(out)
+    # the finished points were reused, not re-run (result files untouched) ...
+    assert all(after[pid] == mtime for pid, mtime in before.items())
+    # ... and the campaign is complete: 10 sweep points + 2 verification runs, each run once
+    assert len(after) == 12
+    assert summary["runs"]["reused"] >= len(before)
+    assert summary["runs"]["total"] == 12 and summary["runs"]["failed"] == 0
+    for run_dir in (out / "runs").iterdir():
+        log = (run_dir / "log.liggghts").read_text()
+        assert log.count("Loop time of") == 1
+    assert summary["status"] == "ok"
