@@ -9,6 +9,8 @@ from cotcal.errors import ConfigError
 
 TESTS = {
     "drop": "cotcal.vtests.drop",
+    "incline": "cotcal.vtests.incline",
+    "roll": "cotcal.vtests.roll",
 }
 
 
