@@ -30,11 +30,13 @@ bench: setup
 lint: setup
 	$(VENV)/bin/ruff check cotcal tests
 
+# REPRODUCE=quick (default): spread validation scaled down and labelled; REPRODUCE=full: hours.
+REPRODUCE ?= quick
+reproduce: setup
+	$(VENV)/bin/cotcal reproduce $(CASE) --out $(OUT) $(if $(filter full,$(REPRODUCE)),--full,)
+
 calibrate: setup
 	$(VENV)/bin/cotcal run drop $(CASE) --out $(OUT)/drop
-
-reproduce: setup
-	$(VENV)/bin/cotcal reproduce $(CASE) --out $(OUT)
 
 clean:
 	rm -rf $(VENV) campaigns .pytest_cache

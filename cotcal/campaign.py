@@ -110,9 +110,9 @@ def run_sweep_campaign(
                                  f"{setup.factor}^2": fit.coefficients[2]},
                 "r2": fit.r2, "equation": fit.equation(setup.factor, setup.response),
             }
-            entry["points"] = [{setup.factor: xi, setup.response: yi} for xi, yi in zip(x, y)]
+            entry["points"] = [{setup.factor: xi, setup.response: yi} for xi, yi in zip(x, y, strict=True)]
             if setup.reference is not None:
-                devs = [(yi - setup.reference(xi)) / setup.reference(xi) * 100 for xi, yi in zip(x, y)]
+                devs = [(yi - setup.reference(xi)) / setup.reference(xi) * 100 for xi, yi in zip(x, y, strict=True)]
                 entry["reference"] = {"formula": setup.reference_label,
                                       "deviation_pct_min": min(devs), "deviation_pct_max": max(devs),
                                       "per_point_pct": devs}

@@ -126,6 +126,21 @@ class InclineSetup(_PairSetup):
 
     _distinct = field_validator("friction_sweep")(_three_distinct)
 
+    @model_validator(mode="after")
+    def _specimen_fits(self) -> InclineSetup:
+        length, width = self.specimen_size
+        if length > self.plate_size[0] or width > self.plate_size[1]:
+            raise ValueError(
+                f"specimen_size {length:g} × {width:g} m does not fit on the plate "
+                f"({self.plate_size[0]:g} × {self.plate_size[1]:g} m); make the plate larger"
+            )
+        if self.specimen_sphere_diameter > min(length, width):
+            raise ValueError(
+                f"specimen_sphere_diameter {self.specimen_sphere_diameter:g} m is larger than the "
+                f"specimen ({length:g} × {width:g} m); the raft needs at least one sphere per side"
+            )
+        return self
+
 
 class InclineTest(_Strict):
     """Tilting-plate test: slide angle of a rigid specimen (paper section 2.4.2)."""
@@ -133,10 +148,31 @@ class InclineTest(_Strict):
     tilt_rate_deg_s: PositiveFloat = 2.0
     max_angle_deg: Annotated[float, Field(gt=0, lt=90)] = 50.0
     onset_displacement: PositiveFloat = Field(0.002, description="relative slide that counts, m")
+    onset_estimate: Literal["extrapolated", "threshold"] = Field(
+        "extrapolated",
+        description="slide angle = lag-free onset extrapolated from two displacement levels, or "
+                    "the angle at which onset_displacement is crossed")
+    sample_interval_deg: Annotated[float, Field(gt=0, le=1)] = Field(
+        0.02, description="plate-angle step between trajectory samples, degrees")
     settle_time: NonNegativeFloat = 0.3
     timestep_fraction: Fraction = 0.1
     gravity: PositiveFloat = 9.81
     setups: tuple[InclineSetup, ...] = Field(min_length=1)
+
+    @model_validator(mode="after")
+    def _reachable(self) -> InclineTest:
+        import math
+
+        for setup in self.setups:
+            # a rigid raft on a flat plate slides at atan(mu); leave 1 degree to detect it
+            needed = math.degrees(math.atan(max(setup.friction_sweep))) + 1.0
+            if needed > self.max_angle_deg:
+                raise ValueError(
+                    f"max_angle_deg = {self.max_angle_deg:g} is below what setup {setup.name!r} "
+                    f"needs (atan of its largest friction {max(setup.friction_sweep):g} + 1° = "
+                    f"{needed:.1f}°); raise max_angle_deg"
+                )
+        return self
 
 
 class RollSetup(_PairSetup):
@@ -153,7 +189,10 @@ class RollTest(_Strict):
     slope_angle_deg: Annotated[float, Field(gt=0, lt=90)] = 30.0
     release_distance: PositiveFloat = Field(0.030, description="release point up the slope, m")
     rolling_model: Literal["cdt", "epsd", "epsd2", "epsd3"] = "epsd2"
-    rolling_damping: NonNegativeFloat = 0.0
+    rolling_damping: NonNegativeFloat = Field(
+        0.0, description="coefficientRollingViscousDamping η_r (epsd, epsd3 only), 0..1")
+    rolling_stiffness: Annotated[float, Field(ge=1)] = Field(
+        2.25, description="LIGGGHTS `rollingStiffness` (epsd3 only), >= 1")
     stop_speed: PositiveFloat = Field(1e-3, description="speed below which the sphere stopped, m/s")
     max_time: PositiveFloat = 5.0
     timestep_fraction: Fraction = 0.05
@@ -187,6 +226,8 @@ class Case(_Strict):
     materials: dict[str, Material] = Field(min_length=1)
     pairs: dict[str, PairProperties] = {}
     tests: Tests = Tests()
+    # published values to compare with, per test and setup (report only; never used to compute)
+    reference: dict[str, dict[str, dict[str, float | str]]] = {}
 
     @model_validator(mode="after")
     def _references_exist(self) -> Case:

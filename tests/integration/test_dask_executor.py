@@ -29,7 +29,7 @@ def test_dask_matches_local_and_resumes(tmp_path, liggghts_executable):
         remote = run_points(specs, tmp_path / "dask", settings, executor=executor, progress=False)
         again = run_points(specs, tmp_path / "dask", settings, executor=executor, progress=False)
     assert remote.n_failed == 0 and remote.n_run == 3
-    for a, b in zip(local.results, remote.results):
+    for a, b in zip(local.results, remote.results, strict=True):
         assert a["point_id"] == b["point_id"]
         assert a["responses"]["rebound_height_mm"] == pytest.approx(b["responses"]["rebound_height_mm"])
     assert again.n_cached == 3 and again.n_run == 0

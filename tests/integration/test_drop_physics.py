@@ -38,7 +38,7 @@ def test_zero_gravity_velocity_ratio_equals_e(case, setup_index, tmp_path, liggg
     batch = run_points(specs, tmp_path, RunnerSettings(liggghts_executable),
                        executor=LocalExecutor(2), progress=False)
     assert batch.n_failed == 0, [r["reason"] for r in batch.results]
-    for e, result in zip(values, batch.results):
+    for e, result in zip(values, batch.results, strict=True):
         ratio = result["responses"]["velocity_ratio"]
         assert ratio == pytest.approx(e, rel=0.01), f"e={e}: v_out/v_in={ratio:.4f}"
 

@@ -1,0 +1,187 @@
+"""`cotcal report CAMPAIGN_DIR`: report.md, report.html and material-card.json from a campaign.
+
+Every number in the report is read from the campaign's own files (each stage's summary.json);
+the paper's values come from the case's ``[reference]`` table, with their source.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+from cotcal import __version__
+from cotcal.config import Case, case_hash
+from cotcal.workspace import write_json_atomic, write_text_atomic
+
+SWEEP_STAGES = ("drop", "incline", "roll")
+UNITS = {"restitution": "—", "static_friction": "—", "rolling_friction": "—",
+         "cohesion_energy_density": "J/m³"}
+
+
+def _load(path: Path) -> dict | None:
+    try:
+        return json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError):
+        return None
+
+
+def _fmt(value: Any, digits: int = 4) -> str:
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "—"
+    if isinstance(value, float):
+        return f"{value:.{digits}g}"
+    return str(value)
+
+
+def stage_summaries(campaign: Path) -> dict[str, dict]:
+    """summary.json of every stage present in the campaign directory."""
+    found = {}
+    for stage in (*SWEEP_STAGES, "repose", "spread"):
+        summary = _load(campaign / stage / "summary.json")
+        if summary is not None:
+            found[stage] = summary
+    return found
+
+
+def material_card(case: Case, summaries: dict[str, dict], liggghts_version: str = "") -> dict:
+    """The calibrated LIGGGHTS parameter set: materials + pair properties, with provenance."""
+    pairs: dict[str, dict] = {}
+    for key, props in case.pairs.items():
+        pairs[key] = {name: {"value": getattr(props, name), "unit": UNITS[name], "source": "case"}
+                      for name in UNITS}
+    validated_on = []
+    for stage, summary in summaries.items():
+        for dotted, value in summary.get("calibrated", {}).items():
+            pair, _, prop = dotted.rpartition(".")
+            a, _, b = pair.partition("-")
+            key = pair if pair in pairs else f"{b}-{a}"
+            pairs.setdefault(key, {})[prop] = {"value": value, "unit": UNITS.get(prop, ""),
+                                               "source": f"cotcal {stage} calibration"}
+        validated_on.append({"test": stage, "status": summary.get("status", "?")})
+    return {
+        "case": case.case.name,
+        "case_hash": case_hash(case),
+        "cotcal_version": __version__,
+        "liggghts_version": liggghts_version,
+        "materials": {name: {"youngs_modulus_pa": m.youngs_modulus, "poisson_ratio": m.poisson_ratio,
+                             "density_kg_m3": m.density, "shear_modulus_pa": m.shear_modulus}
+                      for name, m in case.materials.items()},
+        "pairs": pairs,
+        "validated_on": validated_on,
+        "liggghts_usage": "coefficientRestitution / coefficientFriction / "
+                          "coefficientRollingFriction / cohesionEnergyDensity peratomtypepair",
+    }
+
+
+def _sweep_rows(stage: str, summary: dict, reference: dict) -> list[list[str]]:
+    rows = []
+    for name, entry in summary.get("setups", {}).items():
+        ref = reference.get(stage, {}).get(name, {})
+        ver = entry.get("verification", {})
+        calibrated = entry.get("calibrated")
+        paper_value = ref.get("calibrated")
+        diff = (f"{(calibrated - paper_value) / paper_value * 100:+.1f} %"
+                if calibrated is not None and paper_value else "—")
+        rows.append([
+            name, entry.get("factor", ""), _fmt(entry.get("measured")),
+            _fmt(paper_value), _fmt(calibrated), diff,
+            _fmt(ver.get(entry.get("response", ""))), _fmt(ref.get("verification_error_pct")),
+            _fmt(ver.get("rel_error_pct"), 3),
+            _fmt(entry.get("fit", {}).get("r2"), 5),
+            "yes" if entry.get("inversion", {}).get("extrapolated") else "no",
+        ])
+    return rows
+
+
+SWEEP_HEADER = ["setup", "parameter", "measured", "paper calibrated", "cotcal calibrated",
+                "difference", "cotcal verification", "paper verif. error %",
+                "cotcal verif. error %", "fit R²", "extrapolated"]
+
+
+def _md_table(header: list[str], rows: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def _html_table(header: list[str], rows: list[list[str]]) -> str:
+    head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>"
+                   for row in rows)
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+
+def build_report(case: Case, campaign: Path, liggghts_version: str = "") -> dict[str, Path]:
+    """Write report.md, report.html and material-card.json into ``campaign``."""
+    campaign = Path(campaign)
+    summaries = stage_summaries(campaign)
+    reference = case.reference
+    sections: list[dict[str, Any]] = []
+    for stage in SWEEP_STAGES:
+        if stage not in summaries:
+            continue
+        summary = summaries[stage]
+        plots = [f"{stage}/{p}" for p in summary.get("plots", {}).values()]
+        runs = summary.get("runs", {})
+        sections.append({
+            "title": f"{stage} test", "header": SWEEP_HEADER,
+            "rows": _sweep_rows(stage, summary, reference), "plots": plots,
+            "warnings": summary.get("warnings", []),
+            "runs": f"{runs.get('total', 0)} simulations ({runs.get('failed', 0)} failed), "
+                    f"{runs.get('liggghts_wall_s', 0):.1f} s of LIGGGHTS wall time",
+            "extra": [f"{n}: h vs {e['reference']['formula']}: "
+                      f"{e['reference']['deviation_pct_min']:+.1f} … "
+                      f"{e['reference']['deviation_pct_max']:+.1f} %"
+                      for n, e in summary.get("setups", {}).items() if "reference" in e],
+        })
+    for stage in ("repose", "spread"):
+        if stage in summaries:
+            summary = summaries[stage]
+            rows = [[str(k), _fmt(v) if not isinstance(v, dict | list) else json.dumps(v)[:120]]
+                    for k, v in summary.get("report_rows", {}).items()]
+            sections.append({"title": f"{stage} test", "header": ["quantity", "value"],
+                             "rows": rows,
+                             "plots": [f"{stage}/{p}" for p in summary.get("plots", {}).values()],
+                             "warnings": summary.get("warnings", []),
+                             "runs": json.dumps(summary.get("runs", {})), "extra": []})
+    card = material_card(case, summaries, liggghts_version)
+    write_json_atomic(campaign / "material-card.json", card)
+
+    md = [f"# cotcal report — {case.case.name}", "",
+          f"Case `{case.case.name}` (hash {case_hash(case)[:12]}), cotcal {__version__}, "
+          f"{liggghts_version or 'LIGGGHTS'}. Paper values: {case.case.source}.", ""]
+    body = []
+    for section in sections:
+        md += [f"## {section['title']}", "", section["runs"], "",
+               _md_table(section["header"], section["rows"]), ""]
+        md += [f"- {line}" for line in section["extra"]]
+        md += [f"- warning: {w}" for w in section["warnings"]]
+        md += [f"![{p}]({p})" for p in section["plots"]] + [""]
+        body.append(
+            f"<h2>{html.escape(section['title'])}</h2><p>{html.escape(section['runs'])}</p>"
+            + _html_table(section["header"], section["rows"])
+            + "".join(f"<p>{html.escape(x)}</p>" for x in section["extra"])
+            + "".join(f"<p class=warn>warning: {html.escape(w)}</p>" for w in section["warnings"])
+            + "".join(f'<img src="{html.escape(p)}" alt="{html.escape(p)}">' for p in section["plots"])
+        )
+    card_rows = [[pair, prop, _fmt(item["value"]), item["unit"], item["source"]]
+                 for pair, props in card["pairs"].items() for prop, item in props.items()]
+    md += ["## Material card", "", _md_table(["pair", "property", "value", "unit", "source"],
+                                             card_rows), ""]
+    body.append("<h2>Material card</h2>" + _html_table(
+        ["pair", "property", "value", "unit", "source"], card_rows))
+    style = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}"
+             "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;"
+             "padding:4px 8px;text-align:right}th{background:#eee}img{max-width:48%;margin:4px}"
+             ".warn{color:#a40}")
+    page = (f"<!doctype html><html><head><meta charset=utf-8><title>cotcal report — "
+            f"{html.escape(case.case.name)}</title><style>{style}</style></head><body>"
+            f"<h1>cotcal report — {html.escape(case.case.name)}</h1>"
+            f"<p>{html.escape(md[2])}</p>{''.join(body)}</body></html>")
+    write_text_atomic(campaign / "report.md", "\n".join(md) + "\n")
+    write_text_atomic(campaign / "report.html", page)
+    return {"md": campaign / "report.md", "html": campaign / "report.html",
+            "card": campaign / "material-card.json"}

@@ -1,0 +1,67 @@
+"""`cotcal reproduce`: the paper end to end — drop → incline → roll → repose → spread → report.
+
+Each stage is an ordinary resumable campaign in ``OUT/<stage>/`` and feeds its calibrated values
+to the next ones (like ``--use``), so rerunning after an interruption continues where it stopped.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+from cotcal.campaign import run_sweep_campaign
+from cotcal.config import calibrated_overrides, case_hash, case_path, load_case
+from cotcal.runner import RunnerSettings
+from cotcal.vtests import get_test
+from cotcal.workspace import read_json, write_json_atomic
+
+STAGES = ("drop", "incline", "roll", "repose", "spread")
+
+
+def _stage_present(case, stage: str) -> bool:
+    return getattr(case.tests, stage, None) is not None
+
+
+def run_stage(stage: str, case, out_dir: Path, settings: RunnerSettings, executor, *,
+              progress: bool, quick: bool) -> dict:
+    """Run one stage's campaign; returns its summary (also in ``out_dir/summary.json``)."""
+    module = get_test(stage)
+    context = {"case": case_path(case), "case_name": case.case.name, "case_hash": case_hash(case),
+               "liggghts": settings.executable, "out_dir": str(out_dir)}
+    if hasattr(module, "sweep_setups"):
+        return run_sweep_campaign(stage, module.sweep_setups(case), out_dir, settings,
+                                  executor=executor, progress=progress, context=context)
+    return module.run_campaign(case, out_dir, settings, executor=executor, progress=progress,
+                               quick=quick)
+
+
+def reproduce(case_file: Path, out: Path, settings: RunnerSettings, executor, *,
+              overrides: list[str] | None = None, stages: tuple[str, ...] = STAGES,
+              progress: bool = True, quick: bool = True) -> dict[str, Any]:
+    """Run every stage in order, each with the calibrated values of the stages before it."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    timeline: dict[str, Any] = {"stages": {}, "quick": quick}
+    done_summaries: list[Path] = []
+    for stage in STAGES:
+        if stage not in stages:
+            continue
+        case = load_case(case_file, calibrated_overrides(done_summaries) + list(overrides or []))
+        if not _stage_present(case, stage):
+            timeline["stages"][stage] = {"status": f"skipped (no [tests.{stage}] in the case)"}
+            continue
+        start = time.monotonic()
+        summary = run_stage(stage, case, out / stage, settings, executor,
+                            progress=progress, quick=quick)
+        timeline["stages"][stage] = {"status": summary.get("status", "?"),
+                                     "wall_s": round(time.monotonic() - start, 1),
+                                     "runs": summary.get("runs", {})}
+        done_summaries.append(out / stage / "summary.json")
+        write_json_atomic(out / "reproduce.json", timeline)
+    return timeline
+
+
+def previous_timeline(out: Path) -> dict | None:
+    path = Path(out) / "reproduce.json"
+    return read_json(path) if path.exists() else None
