@@ -46,6 +46,14 @@ def stage_summaries(campaign: Path) -> dict[str, dict]:
     return found
 
 
+def campaign_case_hash(case: Case, summaries: dict[str, dict]) -> str:
+    """The hash of the case as the campaign ran it (with its overrides), from its summaries."""
+    for summary in summaries.values():
+        if summary.get("case_hash"):
+            return summary["case_hash"]
+    return case_hash(case)
+
+
 def material_card(case: Case, summaries: dict[str, dict], liggghts_version: str = "") -> dict:
     """The calibrated LIGGGHTS parameter set: materials + pair properties, with provenance."""
     pairs: dict[str, dict] = {}
@@ -63,7 +71,7 @@ def material_card(case: Case, summaries: dict[str, dict], liggghts_version: str 
         validated_on.append({"test": stage, "status": summary.get("status", "?")})
     return {
         "case": case.case.name,
-        "case_hash": case_hash(case),
+        "case_hash": campaign_case_hash(case, summaries),
         "cotcal_version": __version__,
         "liggghts_version": liggghts_version,
         "materials": {name: {"youngs_modulus_pa": m.youngs_modulus, "poisson_ratio": m.poisson_ratio,
@@ -151,7 +159,7 @@ def build_report(case: Case, campaign: Path, liggghts_version: str = "") -> dict
     write_json_atomic(campaign / "material-card.json", card)
 
     md = [f"# cotcal report — {case.case.name}", "",
-          f"Case `{case.case.name}` (hash {case_hash(case)[:12]}), cotcal {__version__}, "
+          f"Case `{case.case.name}` (hash {card['case_hash'][:12]}), cotcal {__version__}, "
           f"{liggghts_version or 'LIGGGHTS'}. Paper values: {case.case.source}.", ""]
     body = []
     for section in sections:
