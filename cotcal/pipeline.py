@@ -28,7 +28,6 @@ from cotcal.workspace import (
     load_result,
     point_dir,
     write_json_atomic,
-    write_text_atomic,
 )
 
 STOP = threading.Event()

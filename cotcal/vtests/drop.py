@@ -66,7 +66,8 @@ def deck_context(case: Case, test: DropTest, setup: DropSetup, restitution: floa
         "gravity": test.gravity if gravity is None else gravity,
         "z_center": gap + radius, "radius": radius, "diameter": setup.specimen_diameter,
         "density": specimen.density, "v0": initial_velocity,
-        "print_every": max(1, steps // 20000), "thermo_every": max(1, steps // 10),
+        # ~2000 samples: the apex error g·Δt²/8 stays below 1e-6 m and parsing stays cheap
+        "print_every": max(1, steps // 2000), "thermo_every": max(1, steps // 10),
     }
 
 

@@ -1,0 +1,655 @@
+"""Angle of repose of a DEM heap, measured like the paper's image method.
+
+The heap is looked at from ``n_views`` horizontal directions. In each view the
+particles are projected onto the vertical plane: the silhouette is the union of
+discs of radius ``r`` centred at ``(u, z)``, where ``u`` is the horizontal coordinate
+in the image plane. Its upper boundary is computed exactly, column by column
+(``top(u) = max_i z_i + sqrt(r_i**2 - (u - u_i)**2)``) on a grid finer than the
+smallest particle. The boundary is split at the apex (its highest column); on each
+side a straight line is fitted by least squares to the boundary points whose height
+above the base lies between ``flank[0]`` and ``flank[1]`` of the apex height (the
+rounded apex and the toe are left out). The side angle is ``atan(|slope|)``; the
+angle of repose is the mean over both sides of all views.
+
+View ``k`` has azimuth ``theta_k = 180 deg * k / n_views``; its image axis is
+``u = x cos(theta_k) + y sin(theta_k)`` and its *left* side is the side of negative
+``u`` (for one view, ``left`` is the ``-x`` flank and ``right`` the ``+x`` flank).
+
+Functions
+---------
+:func:`repose_angle`
+    The measurement, from particle arrays.
+:func:`synthetic_heap`
+    Spheres on a cone of known (possibly asymmetric) slopes, to check the extractor.
+:func:`plot_repose_audit`
+    Audit PNG: silhouette, extracted boundary and fitted lines per view.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from cotcal.errors import ConfigError, MeasurementError
+
+__all__ = [
+    "ReposeResult",
+    "ViewProfile",
+    "plot_repose_audit",
+    "repose_angle",
+    "synthetic_heap",
+]
+
+#: A flank with fewer boundary points than this cannot be fitted.
+MIN_FLANK_POINTS = 5
+_MAX_COLUMNS = 50_000
+
+
+@dataclass(frozen=True, eq=False)
+class ViewProfile:
+    """Boundary profile of one view, kept for the audit plot.
+
+    Lengths are in the input unit (metres for particles, pixels for photos). Heights
+    ``top`` are absolute (same origin as ``z``), not relative to the base.
+
+    Attributes
+    ----------
+    azimuth_deg : float or None
+        Viewing azimuth (None for a photo).
+    u : (n_columns,) float ndarray
+        Horizontal coordinate of each boundary column.
+    top : (n_columns,) float ndarray
+        Upper boundary height per column; NaN where the column is outside the heap.
+    apex_u, apex_top : float
+        Position and height of the apex column.
+    base : float
+        Base height.
+    band : (2,) float ndarray
+        Absolute heights ``base + flank * apex_height`` bounding the fitted flank.
+    left_mask, right_mask : (n_columns,) bool ndarray
+        Columns used in the left / right line fits.
+    left_fit, right_fit : (2,) float ndarray or None
+        ``(slope, intercept)`` of ``top = slope * u + intercept``; None if that side
+        had too few points.
+    discs : (n, 3) float ndarray or None
+        ``(u, z, r)`` of the projected particles (None for a photo).
+    image : 2-D bool ndarray or None
+        Heap mask of a photo (rows top to bottom), None for particles.
+    photo : 2-D float ndarray or None
+        Grayscale photo the mask was taken from (None for particles).
+    """
+
+    azimuth_deg: float | None
+    u: np.ndarray
+    top: np.ndarray
+    apex_u: float
+    apex_top: float
+    base: float
+    band: np.ndarray
+    left_mask: np.ndarray
+    right_mask: np.ndarray
+    left_fit: np.ndarray | None
+    right_fit: np.ndarray | None
+    discs: np.ndarray | None = None
+    image: np.ndarray | None = None
+    photo: np.ndarray | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class ReposeResult:
+    """Angle of repose and how it was obtained.
+
+    Attributes
+    ----------
+    angle_deg : float
+        Mean of the side angles over both sides of all views, degrees.
+    left_deg, right_deg : float
+        Mean left / right side angle over the views, degrees (NaN if no view had
+        enough points on that side).
+    per_view : list of dict
+        One dict per view: ``azimuth_deg``, ``left_deg``, ``right_deg``,
+        ``n_left``, ``n_right`` (points fitted), ``left_rms``, ``right_rms`` (RMS
+        residual of the line fit, same unit as heights).
+    n_particles : int or None
+        Particles used (None for a photo).
+    apex_height : float
+        Highest boundary point above the base (metres, or pixels for a photo).
+    base : float
+        Base height (``min(z - r)`` unless given; for a photo, the image row of the
+        lowest heap pixel counted upwards from the bottom of the image).
+    warnings : list of str
+        Diagnostics (dropped particles, a very low heap, a missing side ...).
+    profiles : list of ViewProfile
+        Boundary data for :func:`plot_repose_audit`.
+    """
+
+    angle_deg: float
+    left_deg: float
+    right_deg: float
+    per_view: list[dict]
+    n_particles: int | None
+    apex_height: float
+    base: float
+    warnings: list[str] = field(default_factory=list)
+    profiles: list[ViewProfile] = field(default_factory=list, repr=False)
+
+    def to_dict(self) -> dict:
+        """JSON-ready summary (no profile arrays)."""
+        return {
+            "angle_deg": self.angle_deg,
+            "left_deg": self.left_deg,
+            "right_deg": self.right_deg,
+            "per_view": self.per_view,
+            "n_particles": self.n_particles,
+            "apex_height": self.apex_height,
+            "base": self.base,
+            "warnings": list(self.warnings),
+        }
+
+
+# ----------------------------------------------------------------------------- helpers
+
+
+def _check_flank(flank) -> tuple[float, float]:
+    try:
+        lo, hi = (float(v) for v in flank)
+    except (TypeError, ValueError):
+        raise ConfigError(f"flank must be two fractions (lo, hi), got {flank!r}") from None
+    if not (0.0 <= lo < hi <= 1.0):
+        raise ConfigError(
+            f"flank must satisfy 0 <= lo < hi <= 1 (fractions of the apex height), got {flank!r}"
+        )
+    return lo, hi
+
+
+def _fit_side(u: np.ndarray, top: np.ndarray, mask: np.ndarray):
+    """Least-squares line through the masked boundary points: (slope, intercept), rms."""
+    uu, hh = u[mask], top[mask]
+    if uu.size < MIN_FLANK_POINTS or np.ptp(uu) == 0:
+        return None, math.nan
+    slope, intercept = np.polyfit(uu, hh, 1)
+    rms = float(np.sqrt(np.mean((hh - (slope * uu + intercept)) ** 2)))
+    return np.array([slope, intercept]), rms
+
+
+def _fit_flank(u, top, in_band, side, band, iterations: int = 5):
+    """Fit one flank; the band is applied to ``u`` (the regressor), not to the heights.
+
+    Selecting boundary points by their height truncates the scatter of the dependent
+    variable and biases the slope towards zero (by about 0.2 deg on a rough heap). So
+    the first fit uses the points inside the height band; then the band edges are
+    mapped to horizontal positions through the fitted line and every boundary column
+    between them is used, until the selection stops changing.
+    """
+    mask = in_band
+    fit, rms = _fit_side(u, top, mask)
+    for _ in range(iterations):
+        if fit is None or fit[0] == 0:
+            break
+        u_edges = (band - fit[1]) / fit[0]
+        new_mask = side & (u >= u_edges.min()) & (u <= u_edges.max())
+        if np.array_equal(new_mask, mask):
+            break
+        new_fit, new_rms = _fit_side(u, top, new_mask)
+        if new_fit is None:
+            break
+        mask, fit, rms = new_mask, new_fit, new_rms
+    return mask, fit, rms
+
+
+def _split_and_fit(u, top, base, lo, hi, label, warnings):
+    """Apex split + flank fits on one boundary profile.
+
+    ``top`` is NaN outside the heap. Returns a dict of the per-view numbers plus the
+    pieces of a :class:`ViewProfile`.
+    """
+    inside = np.isfinite(top)
+    apex = int(np.nanargmax(top))
+    # Keep the run of covered columns around the apex (drop stray particles).
+    gaps = np.flatnonzero(~inside)
+    left_gaps = gaps[gaps < apex]
+    right_gaps = gaps[gaps > apex]
+    j0 = left_gaps[-1] + 1 if left_gaps.size else 0
+    j1 = right_gaps[0] - 1 if right_gaps.size else top.size - 1
+    heap = np.zeros(top.size, dtype=bool)
+    heap[j0 : j1 + 1] = True
+    apex_top = float(top[apex])
+    height = apex_top - base
+    band = np.array([base + lo * height, base + hi * height])
+    with np.errstate(invalid="ignore"):
+        in_band = heap & (top >= band[0]) & (top <= band[1])
+    idx = np.arange(top.size)
+    left_mask, left_fit, left_rms = _fit_flank(
+        u, top, in_band & (idx < apex), heap & (idx < apex), band
+    )
+    right_mask, right_fit, right_rms = _fit_flank(
+        u, top, in_band & (idx > apex), heap & (idx > apex), band
+    )
+    sides = {}
+    for side, fit, mask in (("left", left_fit, left_mask), ("right", right_fit, right_mask)):
+        if fit is None:
+            warnings.append(
+                f"{label}: {side} flank has {int(mask.sum())} boundary points between "
+                f"{lo:.0%} and {hi:.0%} of the apex height (need >= {MIN_FLANK_POINTS}); "
+                "side left out"
+            )
+            sides[side] = math.nan
+        else:
+            slope = fit[0] if side == "left" else -fit[0]
+            sides[side] = math.degrees(math.atan(slope))
+            if slope <= 0:
+                warnings.append(
+                    f"{label}: {side} flank slopes the wrong way ({sides[side]:.1f} deg): "
+                    "is the heap one particle tall or hollow?"
+                )
+    numbers = {
+        "left_deg": sides["left"],
+        "right_deg": sides["right"],
+        "n_left": int(left_mask.sum()),
+        "n_right": int(right_mask.sum()),
+        "left_rms": left_rms,
+        "right_rms": right_rms,
+    }
+    top_heap = np.where(heap, top, np.nan)
+    pieces = {
+        "u": u,
+        "top": top_heap,
+        "apex_u": float(u[apex]),
+        "apex_top": apex_top,
+        "base": float(base),
+        "band": band,
+        "left_mask": left_mask,
+        "right_mask": right_mask,
+        "left_fit": left_fit,
+        "right_fit": right_fit,
+    }
+    return numbers, pieces
+
+
+def _combine(per_view: list[dict], what: str, hint: str = "") -> tuple[float, float, float]:
+    left = np.array([v["left_deg"] for v in per_view], dtype=float)
+    right = np.array([v["right_deg"] for v in per_view], dtype=float)
+    both = np.concatenate([left, right])
+    if not np.isfinite(both).any():
+        counts = ", ".join(
+            ("image" if v.get("azimuth_deg") is None else f"{v['azimuth_deg']:g} deg")
+            + f": {v['n_left']}/{v['n_right']}"
+            for v in per_view
+        )
+        raise MeasurementError(
+            f"angle of repose undefined: no flank of {what} has >= {MIN_FLANK_POINTS} boundary "
+            f"points in the fitted height band (left/right points per view: {counts}){hint}"
+        )
+
+    def mean(a):
+        a = a[np.isfinite(a)]
+        return float(a.mean()) if a.size else math.nan
+
+    return mean(both), mean(left), mean(right)
+
+
+def upper_envelope(u: np.ndarray, z: np.ndarray, r: np.ndarray, du: float):
+    """Exact upper boundary of a union of discs, sampled on columns of width ``du``.
+
+    Parameters
+    ----------
+    u, z, r : (n,) float ndarray
+        Disc centres and radii in the image plane.
+    du : float
+        Column spacing (same unit).
+
+    Returns
+    -------
+    grid : (n_columns,) float ndarray
+        Column centres.
+    top : (n_columns,) float ndarray
+        ``max_i z_i + sqrt(r_i**2 - (grid - u_i)**2)`` over the discs covering the
+        column; NaN for columns no disc covers.
+    """
+    lo = float(np.min(u - r))
+    n_col = int(math.ceil((float(np.max(u + r)) - lo) / du)) + 1
+    grid = lo + (np.arange(n_col) + 0.5) * du
+    j0 = np.ceil((u - r - lo) / du - 0.5).astype(np.int64)
+    j1 = np.floor((u + r - lo) / du - 0.5).astype(np.int64)
+    j0 = np.clip(j0, 0, n_col - 1)
+    j1 = np.clip(j1, -1, n_col - 1)
+    counts = np.maximum(j1 - j0 + 1, 0)
+    # a disc narrower than a column still marks the column holding its centre
+    tiny = counts == 0
+    if tiny.any():
+        centre_col = np.clip(np.floor((u - lo) / du).astype(np.int64), 0, n_col - 1)
+        j0 = np.where(tiny, centre_col, j0)
+        counts = np.where(tiny, 1, counts)
+    owner = np.repeat(np.arange(u.size), counts)
+    starts = np.cumsum(counts) - counts
+    cols = j0[owner] + (np.arange(owner.size) - starts[owner])
+    d = grid[cols] - u[owner]
+    h = z[owner] + np.sqrt(np.maximum(r[owner] ** 2 - d**2, 0.0))
+    top = np.full(n_col, -np.inf)
+    np.maximum.at(top, cols, h)
+    top[~np.isfinite(top)] = np.nan
+    return grid, top
+
+
+# ----------------------------------------------------------------------------- measurement
+
+
+def repose_angle(
+    x,
+    y,
+    z,
+    radius,
+    *,
+    base_z: float | None = None,
+    n_views: int = 4,
+    flank: tuple[float, float] = (0.2, 0.8),
+    resolution: float | None = None,
+) -> ReposeResult:
+    """Angle of repose of a heap of spheres from its side silhouettes.
+
+    Parameters
+    ----------
+    x, y, z : (n,) array_like of float, metres
+        Particle centres (z vertical, up). Filter moving or stray particles before.
+    radius : (n,) array_like of float, metres, or a scalar
+        Particle radii.
+    base_z : float, optional, metres
+        Height of the base plane. Default: the lowest particle bottom ``min(z - r)``.
+    n_views : int
+        Number of viewing azimuths, evenly spread over 180 deg (each view gives a
+        left and a right flank).
+    flank : (float, float)
+        Fitted height band, as fractions of the apex height above the base.
+    resolution : float, optional, metres
+        Column width of the boundary profile. Default: a tenth of the smallest
+        radius (at most 50 000 columns per view).
+
+    Returns
+    -------
+    ReposeResult
+        ``angle_deg`` (mean over all flanks), ``left_deg``, ``right_deg``,
+        ``per_view``, ``apex_height`` (m), ``profiles`` for the audit plot.
+
+    Raises
+    ------
+    MeasurementError
+        No particles, a heap lying below the base, or no flank with at least
+        ``MIN_FLANK_POINTS`` boundary points in the height band.
+    ConfigError
+        Bad ``flank``, ``n_views``, ``resolution`` or array shapes.
+
+    Examples
+    --------
+    >>> x, y, z, r = synthetic_heap(40.0, height=0.08, radius=0.002)
+    >>> res = repose_angle(x, y, z, r)
+    >>> round(res.angle_deg)
+    40
+    """
+    lo, hi = _check_flank(flank)
+    if int(n_views) != n_views or n_views < 1:
+        raise ConfigError(f"n_views must be a positive integer, got {n_views!r}")
+    n_views = int(n_views)
+    x, y, z = (np.asarray(a, dtype=float).ravel() for a in (x, y, z))
+    r = np.broadcast_to(np.asarray(radius, dtype=float), x.shape).ravel() if x.size else x
+    if not (x.shape == y.shape == z.shape == r.shape):
+        raise ConfigError(
+            f"x, y, z and radius must have the same length, got {x.size}, {y.size}, {z.size}, "
+            f"{np.size(radius)}"
+        )
+    warnings: list[str] = []
+    ok = np.isfinite(x) & np.isfinite(y) & np.isfinite(z) & np.isfinite(r) & (r > 0)
+    if not ok.all():
+        warnings.append(
+            f"{int((~ok).sum())} particles with non-finite position or radius <= 0 left out"
+        )
+        x, y, z, r = x[ok], y[ok], z[ok], r[ok]
+    if x.size == 0:
+        raise MeasurementError("angle of repose undefined: empty heap (no particles)")
+    base = float(np.min(z - r)) if base_z is None else float(base_z)
+    if resolution is None:
+        span = max(float(np.ptp(x)), float(np.ptp(y))) + 2 * float(r.max())
+        du = max(float(r.min()) / 10.0, span * math.sqrt(2) / _MAX_COLUMNS)
+    else:
+        du = float(resolution)
+        if not du > 0:
+            raise ConfigError(f"resolution must be > 0, got {resolution!r}")
+    apex_all = float(np.max(z + r))
+    if apex_all <= base:
+        raise MeasurementError(
+            f"angle of repose undefined: the highest particle top ({apex_all:.4g}) is not above "
+            f"the base ({base:.4g})"
+        )
+
+    per_view: list[dict] = []
+    profiles: list[ViewProfile] = []
+    heights = []
+    for k in range(n_views):
+        azimuth = 180.0 * k / n_views
+        theta = math.radians(azimuth)
+        u = x * math.cos(theta) + y * math.sin(theta)
+        grid, top = upper_envelope(u, z, r, du)
+        numbers, pieces = _split_and_fit(grid, top, base, lo, hi, f"view {azimuth:g} deg", warnings)
+        per_view.append({"azimuth_deg": azimuth, **numbers})
+        profiles.append(
+            ViewProfile(azimuth_deg=azimuth, discs=np.column_stack([u, z, r]), **pieces)
+        )
+        heights.append(pieces["apex_top"] - base)
+
+    apex_height = float(max(heights))
+    diameter = 2.0 * float(np.median(r))
+    angle, left, right = _combine(
+        per_view,
+        "any view",
+        f"; the heap is {apex_height / diameter:.1f} particle diameters tall "
+        f"({x.size} particles)",
+    )
+    if apex_height < 2.5 * diameter:
+        warnings.append(
+            f"heap is only {apex_height / diameter:.1f} particle diameters tall: the boundary is "
+            "a few particle outlines and the angle reflects their shape more than a slope"
+        )
+    return ReposeResult(
+        angle_deg=angle,
+        left_deg=left,
+        right_deg=right,
+        per_view=per_view,
+        n_particles=int(x.size),
+        apex_height=apex_height,
+        base=base,
+        warnings=warnings,
+        profiles=profiles,
+    )
+
+
+def synthetic_heap(
+    left_deg: float,
+    right_deg: float | None = None,
+    *,
+    height: float = 0.1,
+    radius: float = 0.0025,
+    spacing: float | None = None,
+    noise: float = 0.0,
+    seed: int = 12345,
+):
+    """Spheres whose centres cover a cone of known slope (for testing the extractor).
+
+    The centres are spread evenly (sunflower pattern) over the cone surface
+    ``z = radius + tan(alpha) * (R - rho)``, so the spheres rest on ``z = 0`` at the
+    toe. With ``right_deg`` different from ``left_deg`` the flank on ``x < 0`` has
+    ``left_deg`` and the flank on ``x > 0`` has ``right_deg`` (as seen by view 0 of
+    :func:`repose_angle`).
+
+    Parameters
+    ----------
+    left_deg, right_deg : float, degrees
+        Slopes of the ``x < 0`` and ``x > 0`` halves (``right_deg`` defaults to
+        ``left_deg``).
+    height : float, metres
+        Height of the centre surface from the toe centres to the apex.
+    radius : float, metres
+        Sphere radius.
+    spacing : float, metres, optional
+        Mean distance between neighbouring centres (default ``1.6 * radius``).
+    noise : float, metres
+        Standard deviation of Gaussian noise added to every coordinate.
+    seed : int
+        Seed of the noise generator.
+
+    Returns
+    -------
+    x, y, z, r : (n,) float ndarrays, metres
+    """
+    right_deg = left_deg if right_deg is None else right_deg
+    spacing = 1.6 * radius if spacing is None else spacing
+    xs, ys, zs = [], [], []
+    golden = math.pi * (3.0 - math.sqrt(5.0))
+    for sign, angle in ((-1.0, left_deg), (1.0, right_deg)):
+        tan_a = math.tan(math.radians(angle))
+        base_r = height / tan_a
+        # half of the lateral surface (area pi R^2 / cos(alpha) / 2), one centre per spacing^2
+        n = max(int(math.pi * base_r**2 / math.cos(math.radians(angle)) / 2 / spacing**2), 8)
+        k = np.arange(n) + 0.5
+        rho = base_r * np.sqrt(k / n)
+        phi = (k * golden) % math.pi - math.pi / 2  # half plane: x has the sign `sign`
+        xs.append(sign * rho * np.cos(phi))
+        ys.append(rho * np.sin(phi))
+        zs.append(radius + tan_a * (base_r - rho))
+    x, y, z = (np.concatenate(a) for a in (xs, ys, zs))
+    if noise > 0:
+        rng = np.random.default_rng(seed)
+        x, y, z = (a + rng.normal(0.0, noise, a.size) for a in (x, y, z))
+    return x, y, z, np.full(x.size, float(radius))
+
+
+# ----------------------------------------------------------------------------- audit plot
+
+
+def plot_repose_audit(
+    result: ReposeResult, path: str | os.PathLike, *, title: str | None = None
+) -> Path:
+    """Write an audit PNG: one panel per view with silhouette, boundary and fitted lines.
+
+    Like the paper's Fig. 15: the silhouette (particle discs or the photo mask) in
+    grey, the extracted upper boundary in blue, the points used in the fits in
+    orange, the fitted flank lines in red, the apex line and the fitted height band
+    dashed.
+
+    Parameters
+    ----------
+    result : ReposeResult
+        From :func:`repose_angle` or :func:`cotcal.analysis.photo.repose_angle_from_image`.
+    path : path-like
+        Output PNG.
+    title : str, optional
+        Figure title (default: the mean angle).
+
+    Returns
+    -------
+    Path
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import EllipseCollection
+
+    profiles = result.profiles
+    if not profiles:
+        raise MeasurementError("no boundary profiles to plot (result has no profiles)")
+    n = len(profiles)
+    ncols = min(n, 2)
+    nrows = math.ceil(n / ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(6.0 * ncols, 3.6 * nrows), squeeze=False)
+    for ax, prof, view in zip(axes.ravel(), profiles, result.per_view, strict=False):
+        if prof.discs is not None:
+            d = prof.discs
+            ax.add_collection(
+                EllipseCollection(
+                    2 * d[:, 2],
+                    2 * d[:, 2],
+                    np.zeros(len(d)),
+                    units="xy",
+                    offsets=d[:, :2],
+                    offset_transform=ax.transData,
+                    facecolors="0.75",
+                    edgecolors="none",
+                )
+            )
+        if prof.image is not None:
+            rows, cols = prof.image.shape
+            # heights count up from the bottom edge: row i spans heights rows-1-i .. rows-i
+            extent = (0.0, cols, 0.0, rows)
+            if prof.photo is not None:
+                ax.imshow(
+                    prof.photo,
+                    cmap="gray",
+                    origin="upper",
+                    extent=extent,
+                    interpolation="nearest",
+                    vmin=0.0,
+                    vmax=1.0,
+                )
+                ax.contour(
+                    np.flipud(prof.image.astype(float)),
+                    levels=[0.5],
+                    colors="tab:green",
+                    linewidths=0.8,
+                    extent=extent,
+                    origin="lower",
+                )
+            else:
+                ax.imshow(
+                    prof.image,
+                    cmap="Greys",
+                    alpha=0.35,
+                    origin="upper",
+                    extent=extent,
+                    interpolation="nearest",
+                )
+        ax.plot(prof.u, prof.top, color="tab:blue", lw=1.0, label="boundary")
+        for mask in (prof.left_mask, prof.right_mask):
+            ax.plot(prof.u[mask], prof.top[mask], ".", color="tab:orange", ms=2)
+        for fit, mask in ((prof.left_fit, prof.left_mask), (prof.right_fit, prof.right_mask)):
+            if fit is None or not mask.any():
+                continue
+            uu = prof.u[mask]
+            span = np.array([uu.min(), uu.max()])
+            pad = 0.25 * (span[1] - span[0])
+            span = span + np.array([-pad, pad])
+            ax.plot(span, fit[0] * span + fit[1], color="tab:red", lw=1.5)
+        ax.axvline(prof.apex_u, color="k", ls=":", lw=0.8)
+        ax.axhline(prof.base, color="k", lw=0.8)
+        for h in prof.band:
+            ax.axhline(h, color="0.4", ls="--", lw=0.6)
+        name = "image" if prof.azimuth_deg is None else f"azimuth {prof.azimuth_deg:g} deg"
+        ax.set_title(
+            f"{name}: left {view['left_deg']:.2f} deg, right {view['right_deg']:.2f} deg",
+            fontsize=9,
+        )
+        if prof.image is None:
+            ax.set_aspect("equal")
+            finite = np.isfinite(prof.top)
+            if finite.any():
+                ax.set_xlim(prof.u[finite].min(), prof.u[finite].max())
+                ax.set_ylim(
+                    prof.base - 0.05 * (prof.apex_top - prof.base),
+                    prof.apex_top + 0.1 * (prof.apex_top - prof.base),
+                )
+        ax.tick_params(labelsize=7)
+    for ax in axes.ravel()[n:]:
+        ax.set_visible(False)
+    fig.suptitle(
+        title
+        or f"angle of repose {result.angle_deg:.2f} deg "
+        f"(left {result.left_deg:.2f}, right {result.right_deg:.2f})",
+        fontsize=10,
+    )
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
