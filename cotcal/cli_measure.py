@@ -321,3 +321,55 @@ def exposure(
     if payload["plot"]:
         typer.echo(f"top view: {payload['plot']}")
     _warn(warnings)
+
+
+# ----------------------------------------------------------------------------- single-run tests
+def _measure_run(test: str, path: Path) -> tuple[dict, list[str], str]:
+    """Measure a finished run directory with the virtual test's own ``measure`` (same code path
+    as ``cotcal run``). A bare ``trajectory.txt``-style file is measured from its directory."""
+    import json
+
+    from cotcal.vtests import get_test
+
+    if not path.exists():
+        raise ConfigError(f"{path}: no such run directory or file")
+    run_dir = path if path.is_dir() else path.parent
+    options: dict = {}
+    params = run_dir / "params.json"
+    if params.exists():
+        try:
+            options = json.loads(params.read_text()).get("measure_options", {})
+        except json.JSONDecodeError:
+            raise ConfigError(f"{params}: not valid JSON") from None
+    responses, warnings = get_test(test).measure(run_dir, options)
+    return responses, list(warnings), str(run_dir)
+
+
+def _single_run_command(test: str, doc: str):
+    @handle_errors
+    def command(
+        run_dir: Annotated[Path, typer.Argument(help="run directory (OUT/runs/<hash>) or its trajectory file")],
+        json_out: Annotated[bool, typer.Option("--json", help="print JSON to stdout")] = False,
+    ) -> None:
+        responses, warnings, where = _measure_run(test, run_dir)
+        payload = {"test": test, "run_dir": where, **responses, "warnings": warnings}
+        if json_out:
+            emit_json(payload)
+            return
+        for key, value in responses.items():
+            typer.echo(f"{key}: {value:.6g}" if isinstance(value, float) else f"{key}: {value}")
+        _warn(warnings)
+
+    command.__doc__ = doc
+    return command
+
+
+app.command("rebound")(_single_run_command(
+    "drop", "Rebound height of a drop run (max bottom height between 1st and 2nd impact), mm.\n\n"
+            "Example: cotcal measure rebound campaigns/cotton/drop/runs/1a2b3c4d5e6f --json"))
+app.command("slide")(_single_run_command(
+    "incline", "Slide angle of an incline run (plate angle at the slide onset), degrees.\n\n"
+               "Example: cotcal measure slide campaigns/cotton/incline/runs/1a2b3c4d5e6f"))
+app.command("roll")(_single_run_command(
+    "roll", "Horizontal rolling distance of a roll run, mm.\n\n"
+            "Example: cotcal measure roll campaigns/cotton/roll/runs/1a2b3c4d5e6f"))
