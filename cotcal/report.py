@@ -140,7 +140,7 @@ def build_report(case: Case, campaign: Path, liggghts_version: str = "") -> dict
             "warnings": summary.get("warnings", []),
             "runs": f"{runs.get('total', 0)} simulations ({runs.get('failed', 0)} failed), "
                     f"{runs.get('liggghts_wall_s', 0):.1f} s of LIGGGHTS wall time",
-            "extra": [f"{n}: h vs {e['reference']['formula']}: "
+            "extra": [f"{n}: {e['response']} vs {e['reference']['formula']}: "
                       f"{e['reference']['deviation_pct_min']:+.1f} … "
                       f"{e['reference']['deviation_pct_max']:+.1f} %"
                       for n, e in summary.get("setups", {}).items() if "reference" in e],

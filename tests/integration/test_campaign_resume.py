@@ -84,3 +84,17 @@ def test_interrupted_campaign_resumes_without_rerunning(tmp_path, sig, liggghts_
         log = (run_dir / "log.liggghts").read_text()
         assert log.count("Loop time of") == 1
     assert summary["status"] == "ok"
+
+
+def test_second_cotcal_on_the_same_campaign_is_refused(tmp_path, liggghts_executable):
+    out = tmp_path / "campaign"
+    first = subprocess.Popen(_cotcal(out), cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        _wait_for_results(first, out, 1)
+        second = subprocess.run(_cotcal(out), cwd=ROOT, capture_output=True, timeout=60)
+        assert second.returncode == 6
+        assert b"is in use by cotcal (pid" in second.stderr and b"Traceback" not in second.stderr
+    finally:
+        first.wait(timeout=120)
+    assert first.returncode == 0  # the first campaign was not disturbed
+    assert len(_results(out)) == 12
