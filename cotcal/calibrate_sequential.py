@@ -225,6 +225,19 @@ def run_sequential(out: Path, evaluate: Evaluator, settings: SequentialSettings)
             "settings": {k: v for k, v in settings.__dict__.items() if k != "bounds"},
             "bounds": {f: list(settings.bounds[f]) for f in FACTORS},
         }
+        noise = evidence.get("noise_sd_deg", math.nan)
+        needed = math.ceil((1.96 * noise / tol) ** 2) if noise and math.isfinite(noise) else None
+        summary["replicates_needed_for_tolerance"] = needed
+        if status == "budget_exhausted" and needed is not None and needed > settings.max_runs:
+            status = summary["status"] = "noise_limited"
+            summary["message"] = (
+                f"the run-to-run scatter of the angle ({noise:.1f}° sd, GP noise term) is larger than the "
+                f"tolerance allows: confirming a mean within ±{tol:.2f}° at 95 % needs about {needed} "
+                f"replicates at one point, more than the budget of {settings.max_runs} runs. The proposed "
+                "solution and the consistent family stand as estimates; reduce the test's noise (larger "
+                "sample, more views) or raise --max-runs / --tolerance")
+        if status == "verified":
+            summary["calibrated"] = {f"residue-residue.{f}": v for f, v in solution["params"].items()}
         if status == "target_unreachable":
             summary["message"] = (
                 f"target {settings.target}° is out of reach inside the factor box: the surrogate's "
@@ -293,3 +306,25 @@ def run_sequential_repose(case, out: Path, runner_settings, *, executor, progres
         verify_replicates=verify_replicates, max_runs=max_runs, seed=seed)
     evaluate = LiggghtsEvaluator(case, Path(out), runner_settings, executor, progress=progress)
     return run_sequential(Path(out), evaluate, settings)
+
+
+def print_summary(summary: dict, echo) -> None:
+    """Human-readable lines of a sequential campaign."""
+    runs = summary["runs"]
+    echo(f"sequential calibration: {summary['status']} after {runs['total']} LIGGGHTS runs "
+         f"({runs['failed']} failed, {runs['reused']} reused), {summary['wall_s']} s")
+    if summary.get("solution"):
+        params = ", ".join(f"{k} = {v:.4g}" for k, v in summary["solution"]["params"].items())
+        echo(f"  proposed: {params} (predicted {summary['solution']['predicted']:.2f}°)")
+    ver = summary.get("verification")
+    if ver:
+        echo(f"  verification: {ver['mean']:.2f}° over {len(ver['angles'])} runs "
+             f"(error {ver['rel_error_pct']:.2f} %, target {summary['target_deg']}°)")
+    fam = summary["family"]
+    echo(f"  parameter sets predicted within ±{summary['tolerance_pct']} %: {fam['n_consistent']} of "
+         f"{fam['n_candidates']} candidates")
+    for name, (lo, hi) in fam["credible_range_5_95"].items():
+        echo(f"    {name}: {lo:.4g} … {hi:.4g}")
+    echo(f"  replicate noise (GP): {summary['evidence'].get('noise_sd_deg', float('nan')):.2f}°")
+    if summary.get("message"):
+        echo(f"  {summary['message']}")

@@ -14,6 +14,7 @@ from typing import Annotated
 import typer
 
 from cotcal import __version__
+from cotcal.cli_calibrate import app as calibrate_app
 from cotcal.cli_common import emit_json, handle_errors
 from cotcal.cli_measure import app as measure_app
 from cotcal.cli_stats import design_app, fit_app, invert_app
@@ -37,6 +38,7 @@ app.add_typer(design_app, name="design", help="Designs of experiments (Box–Beh
 app.add_typer(fit_app, name="fit", help="Fit polynomial curves and quadratic response surfaces with ANOVA.")
 app.add_typer(invert_app, name="invert", help="Solve a fitted curve or surface for a target response.")
 app.add_typer(measure_app, name="measure", help="Measure responses from existing dumps and photos.")
+app.add_typer(calibrate_app, name="calibrate", help="Staged calibrations: screen → ascent → BBD → fit → verify.")
 
 CaseArg = Annotated[Path, typer.Argument(help="case file, e.g. cases/cotton.toml", show_default=False)]
 SetOpt = Annotated[
@@ -170,6 +172,17 @@ def run(
     out_dir = out or Path("campaigns") / loaded.case.name / test
     settings = RunnerSettings(executable=exe, timeout_s=timeout or loaded.liggghts.timeout_s,
                               mpi_ranks=loaded.liggghts.mpi_ranks)
+    if not hasattr(module, "sweep_setups"):  # campaigns of their own shape (spread, ...)
+        summary = module.run_campaign(
+            loaded, out_dir, settings, progress=progress,
+            executor=make_executor(executor, jobs or os.cpu_count() or 1, scheduler))
+        if json_out or not hasattr(module, "print_summary"):
+            emit_json(summary)
+        else:
+            module.print_summary(summary, typer.echo)
+        if summary.get("runs", {}).get("failed") or summary.get("status") != "ok":
+            raise typer.Exit(1)
+        return
     summary = run_sweep_campaign(
         test, module.sweep_setups(loaded), out_dir, settings,
         executor=make_executor(executor, jobs or os.cpu_count() or 1, scheduler), progress=progress,

@@ -214,7 +214,7 @@ class ReposeFactors(_Strict):
     rolling_friction: tuple[NonNegativeFloat, NonNegativeFloat] = (0.10, 0.20)
     static_friction: tuple[NonNegativeFloat, NonNegativeFloat] = (0.44, 1.16)
     cohesion_energy_density: tuple[NonNegativeFloat, NonNegativeFloat] = Field(
-        (0.0, 1500.0), description="LIGGGHTS SJKR k range, J/m³")
+        (0.0, 1400.0), description="LIGGGHTS SJKR k range, J/m³")
 
     _ordered = field_validator("restitution", "rolling_friction", "static_friction",
                                "cohesion_energy_density")(_ordered_range)
@@ -252,7 +252,7 @@ class ReposeTest(_Strict):
     verify_replicates: Annotated[int, Field(ge=1)] | None = None
     factors: ReposeFactors = ReposeFactors()
     screen_cohesion: tuple[NonNegativeFloat, ...] = Field(
-        (0.0, 300.0, 600.0, 900.0, 1200.0, 1500.0), min_length=2)
+        (0.0, 350.0, 700.0, 1050.0, 1400.0), min_length=2)
     ascent_steps: Annotated[int, Field(ge=2)] = 10
     center_points: Annotated[int, Field(ge=1)] = 5
     soft_overlap_ratio: Fraction = Field(
@@ -263,6 +263,12 @@ class ReposeTest(_Strict):
     confidence: Annotated[float, Field(gt=0, lt=1)] = 0.95
     precision_deg: PositiveFloat = Field(
         1.0, description="half-width of the confidence interval for the replicate count, deg")
+    tolerance_pct: PositiveFloat = Field(
+        3.0, description="verification tolerance, % of the target (the issue's acceptance)")
+    verify_from_noise: bool = Field(
+        True, description="raise the verification runs to what the noise floor needs for a "
+                          "confidence interval of ± tolerance_pct (capped)")
+    max_verify_replicates: Annotated[int, Field(ge=1)] = 200
 
     @field_validator("flank")
     @classmethod

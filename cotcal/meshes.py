@@ -67,3 +67,122 @@ def stl_text(mesh: meshio.Mesh) -> str:
     rounded = meshio.Mesh(np.round(mesh.points, 9), mesh.cells)
     meshio.write(buffer, rounded, file_format="stl", binary=False)
     return buffer.getvalue()
+
+
+def funnel(outlet_diameter: float, half_angle_deg: float, height: float, *,
+           outlet_z: float = 0.0, segments: int = 48) -> meshio.Mesh:
+    """Open conical frustum (a funnel) with a vertical axis through x = y = 0.
+
+    Parameters
+    ----------
+    outlet_diameter : float, m
+        Diameter of the lower (outlet) rim.
+    half_angle_deg : float, degrees
+        Wall angle from the vertical (30° = a 60° included cone angle).
+    height : float, m
+        Vertical extent of the wall; the upper rim has diameter
+        ``outlet_diameter + 2 · height · tan(half_angle)``.
+    outlet_z : float, m
+        Height of the outlet plane.
+    segments : int
+        Facets around the circumference (2 triangles each; 48 → 96 triangles).
+
+    Returns
+    -------
+    meshio.Mesh
+        ``2 · segments`` triangles, no top or bottom cap. Vertex rings lie on the exact circles,
+        so the polygonal outlet is slightly narrower between vertices (by ``1 − cos(π/segments)``,
+        0.2 % at 48 segments).
+    """
+    if not outlet_diameter > 0 or not height > 0 or not 0 <= half_angle_deg < 90:
+        raise ValueError("funnel needs outlet_diameter > 0, height > 0, 0 <= half_angle < 90")
+    if segments < 3:
+        raise ValueError("funnel needs at least 3 segments")
+    r0 = outlet_diameter / 2.0
+    r1 = r0 + height * np.tan(np.radians(half_angle_deg))
+    phi = 2.0 * np.pi * np.arange(segments) / segments
+    ring = np.column_stack([np.cos(phi), np.sin(phi), np.zeros(segments)])
+    bottom = ring * [r0, r0, 0.0] + [0.0, 0.0, outlet_z]
+    top = ring * [r1, r1, 0.0] + [0.0, 0.0, outlet_z + height]
+    i = np.arange(segments)
+    j = (i + 1) % segments
+    faces = np.vstack([np.column_stack([i, j, segments + j]),
+                       np.column_stack([i, segments + j, segments + i])])
+    return meshio.Mesh(np.vstack([bottom, top]), [("triangle", faces)])
+
+
+# ----------------------------------------------------------------------------- spread test machine
+def _quad(p0, p1, p2, p3) -> meshio.Mesh:
+    """Planar quadrilateral p0-p1-p2-p3 (in order around its edge) as 2 triangles."""
+    pts = np.array([p0, p1, p2, p3], float)
+    return meshio.Mesh(pts, [("triangle", np.array([(0, 1, 2), (0, 2, 3)]))])
+
+
+def open_box(length: float, width: float, height: float, *, floor_z: float,
+             outlet_x: float = 0.0) -> meshio.Mesh:
+    """Open-topped box with no front wall: the vibrating trough of the spread test.
+
+    The floor spans ``x ∈ [outlet_x − length, outlet_x]``, ``y ∈ [−width/2, width/2]`` at
+    ``z = floor_z``; walls of ``height`` stand at the back (x = outlet_x − length) and both
+    sides; the front (x = outlet_x) is open towards the baffle. 8 triangles, metres.
+    """
+    x0, x1, hy, z0, z1 = outlet_x - length, outlet_x, width / 2.0, floor_z, floor_z + height
+    return merge(
+        _quad((x0, -hy, z0), (x1, -hy, z0), (x1, hy, z0), (x0, hy, z0)),  # floor
+        _quad((x0, -hy, z0), (x0, hy, z0), (x0, hy, z1), (x0, -hy, z1)),  # back
+        _quad((x0, -hy, z0), (x0, -hy, z1), (x1, -hy, z1), (x1, -hy, z0)),  # side y-
+        _quad((x0, hy, z0), (x1, hy, z0), (x1, hy, z1), (x0, hy, z1)),  # side y+
+    )
+
+
+def baffle(length: float, width: float, angle_deg: float, *, lip_x: float, lip_z: float,
+           side_height: float = 0.0) -> meshio.Mesh:
+    """Plate hinged at the box lip, sloping down towards +x at ``angle_deg`` below horizontal.
+
+    With ``side_height > 0`` the plate has vertical side walls of that height above its edges
+    (so material cannot fall off sideways). 2 or 6 triangles, metres.
+    """
+    a = np.radians(angle_deg)
+    x1, z1 = lip_x + length * np.cos(a), lip_z - length * np.sin(a)
+    hy = width / 2.0
+    parts = [_quad((lip_x, -hy, lip_z), (x1, -hy, z1), (x1, hy, z1), (lip_x, hy, lip_z))]
+    if side_height > 0:
+        for y in (-hy, hy):
+            parts.append(_quad((lip_x, y, lip_z), (x1, y, z1), (x1, y, z1 + side_height),
+                               (lip_x, y, lip_z + side_height)))
+    return merge(*parts)
+
+
+def belt(x_start: float, length: float, width: float, *, z: float = 0.0) -> meshio.Mesh:
+    """Flat conveyor surface from ``x_start`` to ``x_start + length`` (2 triangles, normal +z)."""
+    hy = width / 2.0
+    x1 = x_start + length
+    return _quad((x_start, -hy, z), (x1, -hy, z), (x1, hy, z), (x_start, hy, z))
+
+
+def belt_frame(x_start: float, length: float, width: float, skirt_height: float, *,
+               catch_z: float, catch_extent: tuple[float, float, float, float],
+               catch_wall: float = 0.15) -> meshio.Mesh:
+    """Static frame around the belt: two side skirts plus a walled catch tray under everything.
+
+    The skirts stand on the belt edges (``y = ±width/2``, ``z ∈ [0, skirt_height]``) over the
+    belt length. The catch floor at ``catch_z`` (below the belt) spans
+    ``catch_extent = (xmin, xmax, ymin, ymax)`` with walls ``catch_wall`` high on its four edges,
+    so a particle that leaves the belt at its end or spills anywhere is kept and counted instead
+    of sliding out of the domain. 14 triangles, metres.
+    """
+    hy = width / 2.0
+    x1 = x_start + length
+    xa, xb, ya, yb = catch_extent
+    zc, zt = catch_z, catch_z + catch_wall
+    return merge(
+        _quad((x_start, -hy, 0.0), (x1, -hy, 0.0), (x1, -hy, skirt_height),
+              (x_start, -hy, skirt_height)),
+        _quad((x_start, hy, 0.0), (x_start, hy, skirt_height), (x1, hy, skirt_height),
+              (x1, hy, 0.0)),
+        _quad((xa, ya, zc), (xb, ya, zc), (xb, yb, zc), (xa, yb, zc)),
+        _quad((xa, ya, zc), (xa, yb, zc), (xa, yb, zt), (xa, ya, zt)),
+        _quad((xb, ya, zc), (xb, ya, zt), (xb, yb, zt), (xb, yb, zc)),
+        _quad((xa, ya, zc), (xa, ya, zt), (xb, ya, zt), (xb, ya, zc)),
+        _quad((xa, yb, zc), (xb, yb, zc), (xb, yb, zt), (xa, yb, zt)),
+    )

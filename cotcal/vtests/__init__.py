@@ -11,6 +11,8 @@ TESTS = {
     "drop": "cotcal.vtests.drop",
     "incline": "cotcal.vtests.incline",
     "roll": "cotcal.vtests.roll",
+    "repose": "cotcal.vtests.repose",
+    "spread": "cotcal.vtests.spread",
 }
 
 

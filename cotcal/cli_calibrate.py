@@ -1,0 +1,101 @@
+"""`cotcal calibrate ...`: staged multi-factor calibrations (the repose workflow of paper 2.5)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from cotcal.cli_common import emit_json, handle_errors
+
+app = typer.Typer(no_args_is_help=True, rich_markup_mode=None,
+                  help="Staged calibrations: screening → steepest ascent → Box–Behnken → "
+                       "RSM fit → verification.")
+
+
+@app.command("repose")
+@handle_errors
+def repose(
+    case: Annotated[Path, typer.Argument(help="case file, e.g. cases/cotton.toml",
+                                         show_default=False)],
+    out: Annotated[Path | None, typer.Option(
+        help="campaign directory [default: campaigns/<case>/repose]")] = None,
+    stage: Annotated[str, typer.Option(
+        help="screen | ascent | bbd | fit | verify | all (each stage needs the ones before)")
+    ] = "all",
+    jobs: Annotated[int | None, typer.Option(
+        min=1, help="LIGGGHTS runs in parallel [default: cores]")] = None,
+    replicates: Annotated[int | None, typer.Option(
+        min=1, help="runs (insertion seeds) per design point [default: the case's]")] = None,
+    set_: Annotated[list[str] | None, typer.Option(
+        "--set", help="override a case key: --set tests.repose.max_time=5 (repeatable)")] = None,
+    use: Annotated[list[Path] | None, typer.Option(
+        "--use", help="take calibrated residue–steel values from earlier campaigns' "
+                      "summary.json (or their directories), repeatable")] = None,
+    liggghts: Annotated[str | None, typer.Option(
+        "--liggghts", help="LIGGGHTS executable (else $COTCAL_LIGGGHTS, PATH)")] = None,
+    timeout: Annotated[float | None, typer.Option(help="per-run timeout, s")] = None,
+    retry_failed: Annotated[bool, typer.Option(help="re-run points recorded as failed")] = False,
+    progress: Annotated[bool, typer.Option(help="progress bar on stderr")] = True,
+    strategy: Annotated[str, typer.Option(
+        help="paper: the paper's staged protocol (~470 runs); sequential: space-filling start + "
+             "Gaussian-process surrogate batches + verification (≤ --max-runs runs)")] = "paper",
+    max_runs: Annotated[int, typer.Option(min=8, help="run budget of --strategy sequential")] = 40,
+    tolerance: Annotated[float, typer.Option(
+        help="--strategy sequential: accepted relative error of the verified mean, %")] = 2.0,
+    seed: Annotated[int, typer.Option(help="--strategy sequential: campaign seed")] = 0,
+    json_out: Annotated[bool, typer.Option(
+        "--json", help="print the machine-readable summary to stdout")] = False,
+) -> None:
+    """Calibrate residue–residue restitution, rolling and static friction and SJKR cohesion
+    against the measured angle of repose (paper section 2.5, Tables 6–11).
+
+    Writes OUT/<stage>/{runs.csv, points.csv, *.png, summary.json}, OUT/material-card.json and
+    OUT/summary.json; simulations are stored in OUT/runs/<hash>/ and reused on every rerun.
+    Exit status: 0 calibrated; 1 target unreachable inside the admissible ranges (the summary
+    says why, with the evidence) or an incomplete campaign.
+
+    Example: cotcal calibrate repose cases/cotton.toml --jobs 2
+    """
+    from cotcal.calibrate_repose import run_calibration
+    from cotcal.config import calibrated_overrides, load_case, resolve_executable
+    from cotcal.errors import ConfigError
+    from cotcal.pipeline import LocalExecutor
+    from cotcal.runner import RunnerSettings
+
+    if strategy not in ("paper", "sequential"):
+        raise ConfigError(f"--strategy {strategy!r}: expected 'paper' or 'sequential'")
+    loaded = load_case(case, calibrated_overrides(use) + list(set_ or []))
+    exe = resolve_executable(liggghts, loaded)
+    default_name = "repose" if strategy == "paper" else "repose-sequential"
+    out_dir = out or Path("campaigns") / loaded.case.name / default_name
+    settings = RunnerSettings(executable=exe, timeout_s=timeout or loaded.liggghts.timeout_s,
+                              mpi_ranks=loaded.liggghts.mpi_ranks)
+    if strategy == "sequential":
+        from cotcal.calibrate_sequential import print_summary as print_sequential
+        from cotcal.calibrate_sequential import run_sequential_repose
+
+        summary = run_sequential_repose(
+            loaded, out_dir, settings, executor=LocalExecutor(jobs or os.cpu_count() or 1),
+            progress=progress, seed=seed, max_runs=max_runs, tolerance_pct=tolerance)
+        if json_out:
+            emit_json(summary)
+        else:
+            print_sequential(summary, typer.echo)
+        if summary["status"] != "verified":
+            raise typer.Exit(1)
+        return
+    summary = run_calibration(loaded, out_dir, settings,
+                              executor=LocalExecutor(jobs or os.cpu_count() or 1), stage=stage,
+                              progress=progress, replicates=replicates,
+                              retry_failed=retry_failed)
+    if json_out:
+        emit_json(summary)
+    else:
+        from cotcal.vtests.repose import print_summary
+
+        print_summary(summary, typer.echo)
+    if summary["status"] != "ok" and not (stage != "all" and summary["status"] == "incomplete"):
+        raise typer.Exit(1)

@@ -1,0 +1,638 @@
+"""Angle-of-repose test with SJKR cohesion (paper section 2.5, Figs. 12–15).
+
+A sample of residue spheres (the case's size classes and mass fractions, ``sample_mass`` in all)
+is poured through a conical funnel (wall ``cone_half_angle_deg`` from the vertical) whose outlet
+is ``outlet_height`` above a steel plate, and the run continues until the heap has settled: the
+fastest particle is slower than ``settle_speed`` for ``settle_hold`` seconds, checked every
+``check_interval``, with ``max_time`` at most (a LIGGGHTS ``jump`` loop; ``quit`` would exit 1).
+
+Contact: Hertz + tangential history + ``cohesion sjkr`` + rolling friction between residues; the
+walls (plate and funnel) use Hertz + tangential history + the same rolling model and *no*
+cohesion, so residue–steel has none, as in the paper. Replicates differ only in their seeds: every
+``particletemplate``, ``particledistribution`` and ``insert`` fix gets a distinct prime > 10000,
+all chosen by the replicate number.
+
+Responses (from the final frame, ``final.dump``): ``repose_angle_deg`` (mean over both flanks of
+``n_views`` side silhouettes of the heap, :func:`cotcal.analysis.heap.repose_angle`; the heap is
+the largest connected group of touching spheres on the plate, strays are ``n_scattered``; a heap
+with no sphere resting on another is "no pile" and recorded as 0°, as the paper's Tables 6 and 8
+do, with the outlines' ``silhouette_angle_deg`` kept for reference), ``left_deg``,
+``right_deg``, ``view_sd_deg`` (spread of the 2·n_views flank angles), ``retained_in_funnel``
+(particles whose centre is less than one radius below the outlet plane, i.e. still in the funnel),
+``n_on_plate``, ``heap_height_mm``. A run fails with a reason when particles were lost (LIGGGHTS
+deletes them silently), fewer were inserted than asked, or spheres sank into each other or into the
+plate (deepest contact δ/(r_i + r_j) above ``max_overlap_ratio``, the per-sphere δ/R of the
+notes). ``audit.png`` shows every view (like Fig. 15).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import random
+import threading
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cotcal import __version__, cohesion, meshes, physics
+from cotcal.config import Case, ReposeTest
+from cotcal.errors import ConfigError, MeasurementError, ParseError
+from cotcal.render import render_deck
+from cotcal.workspace import PointSpec
+
+NAME = "repose"
+TEMPLATE = "repose.liggghts.j2"
+FACTORS = ("restitution", "rolling_friction", "static_friction", "cohesion_energy_density")
+FACTOR_LABELS = {
+    "restitution": "X1 coefficient of restitution",
+    "rolling_friction": "X2 rolling friction coefficient",
+    "static_friction": "X3 static friction coefficient",
+    "cohesion_energy_density": "X4 SJKR cohesion energy density k [J/m³]",
+}
+RESPONSES = ("repose_angle_deg", "left_deg", "right_deg", "retained_in_funnel", "heap_height_mm",
+             "n_on_plate")
+#: A particle faster than this (m/s) at any thermo output means the contacts blew apart.
+BLOWUP_SPEED = 20.0
+FIRST_PRIME = 10007
+_PLOT_LOCK = threading.Lock()  # pyplot is not thread-safe; measure() runs in executor threads
+
+
+@dataclass(frozen=True)
+class SizeCount:
+    """One size class as inserted: diameter (m), number of spheres and the mass of one (kg)."""
+
+    diameter: float
+    count: int
+    mass_each: float
+
+    @property
+    def radius(self) -> float:
+        return self.diameter / 2.0
+
+
+# ----------------------------------------------------------------------------- configuration
+def test_config(case: Case) -> ReposeTest:
+    """The case's ``[tests.repose]`` section, with its material names checked."""
+    test = case.tests.repose
+    if test is None:
+        raise ConfigError(f"{case.case.name}: the case has no [tests.repose] section")
+    for role in ("material", "plate", "funnel_material"):
+        name = getattr(test, role)
+        if name not in case.materials:
+            raise ConfigError(
+                f"{case.case.name}: tests.repose.{role} = {name!r} is not a material "
+                f"(known: {', '.join(case.materials)})"
+            )
+    return test
+
+
+def size_counts(case: Case, test: ReposeTest | None = None) -> list[SizeCount]:
+    """Spheres per size class: ``round(fraction · sample_mass / sphere mass)``.
+
+    Rounding keeps the sample within half a sphere of each class's share; the inserted mass is
+    reported (30 g of the cotton case → 3 × 50, 2 × 40, 4 × 30, 3 × 26 mm = 29.7 g).
+    """
+    test = test or test_config(case)
+    density = case.materials[test.material].density
+    counts = []
+    for size in test.sizes:
+        mass = physics.sphere_mass(size.diameter / 2, density)
+        counts.append(SizeCount(size.diameter, int(round(size.mass_fraction * test.sample_mass
+                                                         / mass)), mass))
+    if sum(c.count for c in counts) == 0:
+        raise ConfigError(
+            f"{case.case.name}: tests.repose.sample_mass = {test.sample_mass} kg is less than half "
+            "a sphere of every size class; raise it"
+        )
+    return counts
+
+
+def pair_e_star(case: Case, test: ReposeTest) -> float:
+    mat = case.materials[test.material]
+    return cohesion.pair_e_star(mat.youngs_modulus, mat.poisson_ratio, mat.youngs_modulus,
+                                mat.poisson_ratio)
+
+
+def overlap_ratios(case: Case, k: float, test: ReposeTest | None = None) -> dict[float, float]:
+    """Resting deformation per sphere δ/R at cohesion ``k`` for every size class (diameter → δ/R)."""
+    test = test or test_config(case)
+    mat = case.materials[test.material]
+    e_star = pair_e_star(case, test)
+    return {s.diameter: cohesion.resting_overlap_ratio(k, s.diameter / 2, mat.density, e_star)
+            for s in test.sizes}
+
+
+def check_cohesion(case: Case, values, test: ReposeTest | None = None,
+                   what: str = "cohesion") -> list[str]:
+    """Guard cohesion values against the soft-material limits (notes sections 4 and 10).
+
+    Raises
+    ------
+    ConfigError
+        A value whose resting δ/R exceeds ``max_overlap_ratio`` for some size class.
+
+    Returns
+    -------
+    list of str
+        Warnings for values above ``soft_overlap_ratio``.
+    """
+    test = test or test_config(case)
+    mat = case.materials[test.material]
+    e_star = pair_e_star(case, test)
+    ceiling = min(cohesion.max_k_for_overlap(test.max_overlap_ratio, s.diameter / 2, mat.density,
+                                             e_star) for s in test.sizes)
+    soft = min(cohesion.max_k_for_overlap(test.soft_overlap_ratio, s.diameter / 2, mat.density,
+                                          e_star) for s in test.sizes)
+    warnings = []
+    for k in sorted(set(float(v) for v in values)):
+        ratios = overlap_ratios(case, k, test)
+        diameter, worst = max(ratios.items(), key=lambda item: item[1])
+        shown = "sinks in (no static balance)" if not math.isfinite(worst) else f"{worst:.3f}"
+        if worst > test.max_overlap_ratio:
+            raise ConfigError(
+                f"{case.case.name}: {what} k = {k:g} J/m³ is past the physical range of this soft "
+                f"material (E = {mat.youngs_modulus:g} Pa): a {diameter * 1e3:g} mm sphere resting "
+                f"on another would deform by δ/R = {shown} (limit max_overlap_ratio = "
+                f"{test.max_overlap_ratio:g}, i.e. k <= {ceiling:.0f} J/m³; soft ceiling "
+                f"{test.soft_overlap_ratio:g} at k ≈ {soft:.0f} J/m³). Lower the cohesion range "
+                "in [tests.repose] (notes section 10: k ≲ 700 comfortable, 1100 soft, 1500 hard)"
+            )
+        if worst > test.soft_overlap_ratio:
+            warnings.append(
+                f"{what} k = {k:g} J/m³: resting δ/R = {worst:.3f} for {diameter * 1e3:g} mm "
+                f"spheres, above the soft ceiling {test.soft_overlap_ratio:g} (k ≈ {soft:.0f} "
+                "J/m³); contacts this deep are outside Hertz theory"
+            )
+    return warnings
+
+
+def gamma_equivalents(case: Case, k: float, test: ReposeTest | None = None) -> dict[str, float]:
+    """EDEM-equivalent JKR surface energy (J/m²) per size class for SJKR ``k`` (equal pull-off
+    force of an isolated pair of equal spheres, the case's ``edem_reading``)."""
+    test = test or test_config(case)
+    e_star = pair_e_star(case, test)
+    return {f"{s.diameter * 1e3:g}mm": cohesion.gamma_equivalent(
+        k, cohesion.Contact(s.diameter / 2, s.diameter / 2, e_star), test.edem_reading)
+        for s in test.sizes}
+
+
+# ----------------------------------------------------------------------------- the deck
+def primes_from(start: int, count: int) -> list[int]:
+    """The first ``count`` primes >= ``start``."""
+    out: list[int] = []
+    candidate = max(start, 2)
+    while len(out) < count:
+        if all(candidate % p for p in range(2, int(math.isqrt(candidate)) + 1)):
+            out.append(candidate)
+        candidate += 1
+    return out
+
+
+def seeds_for(replicate: int, n_classes: int, n_particles: int) -> list[int]:
+    """Distinct primes > 10000 for one replicate: 2 per size class + 1 per insertion fix.
+
+    Replicate r takes the r-th block of consecutive primes from 10007, so no seed repeats within a
+    deck or between replicates.
+    """
+    if replicate < 0:
+        raise ConfigError(f"replicate must be >= 0, found {replicate}")
+    slots = 2 * n_classes + n_particles
+    return primes_from(FIRST_PRIME, (replicate + 1) * slots)[replicate * slots:]
+
+
+def timestep(case: Case, test: ReposeTest) -> float:
+    """``timestep_fraction`` of the Rayleigh time of the smallest sphere, s."""
+    smallest = min(s.diameter for s in test.sizes) / 2
+    return test.timestep_fraction * physics.rayleigh_time(smallest, case.materials[test.material])
+
+
+def _pair_or(case: Case, a: str, b: str):
+    try:
+        return case.pair(a, b)
+    except ConfigError:
+        return None
+
+
+def deck_context(case: Case, test: ReposeTest, params: dict[str, float],
+                 replicate: int) -> dict[str, Any]:
+    """Template variables of one repose run (SI)."""
+    missing = [f for f in FACTORS if f not in params]
+    if missing:
+        raise ConfigError(f"repose point lacks factor(s) {', '.join(missing)}")
+    mat = case.materials[test.material]
+    type_names = [test.material]
+    for name in (test.plate, test.funnel_material):
+        if name not in type_names:
+            type_names.append(name)
+    ntypes = len(type_names)
+    plate_type = type_names.index(test.plate) + 1
+    funnel_type = type_names.index(test.funnel_material) + 1
+
+    def matrix(prop: str, own: float, default: float) -> list[float]:
+        values = []
+        for a, b in itertools.product(type_names, repeat=2):
+            if a == b == test.material:
+                values.append(own)
+                continue
+            pair = _pair_or(case, a, b)
+            if pair is None and test.material in (a, b):
+                raise ConfigError(
+                    f"{case.case.name}: the repose test needs [pairs.\"{a}-{b}\"] (residue–wall "
+                    "restitution, static and rolling friction from earlier calibrations)")
+            values.append(getattr(pair, prop) if pair is not None else default)
+        return values
+
+    counts = size_counts(case, test)
+    classes = [c for c in counts if c.count > 0]
+    n_particles = sum(c.count for c in classes)
+    seeds = seeds_for(replicate, len(classes), n_particles)
+    templates = [{"seed": seeds[2 * i], "dist_seed": seeds[2 * i + 1], "radius": c.radius,
+                  "density": mat.density} for i, c in enumerate(classes)]
+    insert_seeds = seeds[2 * len(classes):]
+    dt = timestep(case, test)
+    r_max = max(c.radius for c in classes)
+    r_min = min(c.radius for c in classes)
+    outlet_z = test.outlet_height
+    top_z = outlet_z + test.funnel_height
+    rim = test.outlet_diameter / 2 + test.funnel_height * math.tan(math.radians(
+        test.cone_half_angle_deg))
+    region_radius = max(rim - r_max - 0.005, 1.05 * r_max)
+    batch, sequence = [], []
+    if test.pour_interval == 0:
+        # largest first: big spheres placed before small ones pack the region most easily
+        order = sorted(range(len(classes)), key=lambda i: -classes[i].radius)
+        total = 0
+        for n, i in enumerate(order):
+            total += classes[i].count
+            batch.append({"template": i + 1, "cumulative": total, "seed": insert_seeds[n]})
+        volume = sum(c.count * 4 / 3 * math.pi * c.radius**3 for c in classes)
+        # all_in: the region must hold every sphere at a loose random packing (~0.25)
+        height = max(2.4 * r_max, volume / 0.25 / (math.pi * region_radius**2))
+    else:
+        order = [i for i, c in enumerate(classes) for _ in range(c.count)]
+        random.Random(seeds[0]).shuffle(order)
+        sequence = [{"template": i + 1, "seed": insert_seeds[n]} for n, i in enumerate(order)]
+        height = 2.4 * r_max
+    region_z = (top_z + 0.005, top_z + 0.005 + height)
+    half_x = test.plate_size[0] / 2 + 0.01
+    half_y = test.plate_size[1] / 2 + 0.01
+    half = max(half_x, half_y, rim + 0.01)
+    chunk_steps = max(1, math.ceil(test.check_interval / dt))
+    pour_steps = max(1, math.ceil(test.pour_interval / dt)) if sequence else 0
+    settle_budget = max(test.max_time - (len(sequence) * pour_steps * dt), test.settle_hold)
+    material = {
+        "restitution": matrix("restitution", params["restitution"], 0.5),
+        "friction": matrix("static_friction", params["static_friction"], 0.5),
+        "rolling": matrix("rolling_friction", params["rolling_friction"], 0.0),
+        "cohesion": [float(params["cohesion_energy_density"]) if i == 0 else 0.0
+                     for i in range(ntypes * ntypes)],
+        "rolling_damping": [test.rolling_damping] * (ntypes * ntypes),
+    }
+    return {
+        "version": __version__, "replicate": replicate, "material": test.material,
+        "plate": test.plate, "type_names": type_names, "ntypes": ntypes,
+        "plate_type": plate_type, "funnel_type": funnel_type,
+        "E": [case.materials[n].youngs_modulus for n in type_names],
+        "nu": [case.materials[n].poisson_ratio for n in type_names],
+        **material,
+        "rolling_model": test.rolling_model, "rolling_stiffness": 2.25,
+        "dt": dt, "gravity": test.gravity,
+        "box": (-half, half, -half, half, -0.05, region_z[1] + 0.02),
+        "skin": r_min,
+        "templates": templates, "batch": batch, "sequence": sequence,
+        "pour_interval": test.pour_interval, "pour_steps": pour_steps,
+        "region_radius": region_radius, "region_z": region_z,
+        "outlet_z": outlet_z, "outlet_mm": test.outlet_diameter * 1e3,
+        "cone_half_angle": test.cone_half_angle_deg,
+        "n_particles": n_particles, "mass_g": sum(c.count * c.mass_each for c in classes) * 1e3,
+        "settle_speed": test.settle_speed,
+        "hold_chunks": max(1, math.ceil(test.settle_hold / (chunk_steps * dt))),
+        "chunk_steps": chunk_steps,
+        "max_chunks": max(1, math.ceil(settle_budget / (chunk_steps * dt))),
+        "thermo_every": chunk_steps,
+        "insert_seed": insert_seeds[0],
+    }
+
+
+#: Height of the rim round the plate (m): strays that roll to the plate edge stop there, stay in
+#: the domain and count as scattered, instead of falling off and being lost (they roll at up to
+#: 2 m/s on steel and reach the edge of a 2 m plate).
+RIM_HEIGHT = 0.06
+
+
+def tray(size_xy: tuple[float, float], rim: float = RIM_HEIGHT):
+    """The base plate at z = 0 with a vertical rim of height ``rim`` round its edge (m)."""
+    lx, ly = size_xy
+    parts = [meshes.rectangle((0.0, 0.0, 0.0), (lx, ly))]
+    for sign in (-1.0, 1.0):
+        # x walls: a (rim × ly) rectangle stood up about the y axis, moved to x = ±lx/2
+        wall = meshes.rotated(meshes.rectangle((0.0, 0.0, 0.0), (rim, ly)), "y", math.pi / 2)
+        wall.points[:] += [sign * lx / 2, 0.0, rim / 2]
+        parts.append(wall)
+        wall = meshes.rotated(meshes.rectangle((0.0, 0.0, 0.0), (lx, rim)), "x", math.pi / 2)
+        wall.points[:] += [0.0, sign * ly / 2, rim / 2]
+        parts.append(wall)
+    return meshes.merge(*parts)
+
+
+def make_point(case: Case, params: dict[str, float], *, phase: str, replicate: int = 0,
+               labels: dict[str, Any] | None = None, audit: bool = True) -> PointSpec:
+    """A repose run at ``params`` (the four factors, natural units) for one replicate."""
+    test = test_config(case)
+    context = deck_context(case, test, params, replicate)
+    funnel = meshes.funnel(test.outlet_diameter, test.cone_half_angle_deg, test.funnel_height,
+                           outlet_z=test.outlet_height)
+    plate = tray(test.plate_size)
+    files = {"in.liggghts": render_deck(TEMPLATE, context), "funnel.stl": meshes.stl_text(funnel),
+             "plate.stl": meshes.stl_text(plate)}
+    all_labels = {"phase": phase, **{f: float(params[f]) for f in FACTORS},
+                  "replicate": replicate, "seed": context["insert_seed"]}
+    all_labels.update(labels or {})
+    options = {"n_particles": context["n_particles"], "outlet_z": test.outlet_height,
+               "plate_half": [test.plate_size[0] / 2, test.plate_size[1] / 2],
+               "n_views": test.n_views, "flank": list(test.flank), "audit": audit,
+               "settle_speed": test.settle_speed, "hold_chunks": context["hold_chunks"],
+               "max_overlap_ratio": test.max_overlap_ratio,
+               "soft_overlap_ratio": test.soft_overlap_ratio}
+    return PointSpec(test=NAME, labels=all_labels, files=files, measure_options=options)
+
+
+# ----------------------------------------------------------------------------- measurement
+def _status(log_text: str) -> tuple[int | None, dict[str, float]]:
+    inserted, status = None, {}
+    for line in log_text.splitlines():
+        if line.startswith("COTCAL_INSERTED"):
+            inserted = int(float(line.split()[1]))
+        elif line.startswith("COTCAL_STATUS"):
+            parts = line.split()[1:]
+            status = {parts[i]: float(parts[i + 1]) for i in range(0, len(parts) - 1, 2)}
+    return inserted, status
+
+
+def _pairs(x, y, z, r, slack: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Sphere pairs closer than ``r_i + r_j + slack · min(r_i, r_j)``: (i, j, gap), gap < 0 = overlap.
+
+    A KD-tree keeps memory linear in the number of spheres.
+    """
+    from scipy.spatial import cKDTree
+
+    pos = np.column_stack([x, y, z])
+    if len(pos) < 2:
+        empty = np.zeros(0, dtype=int)
+        return empty, empty, np.zeros(0)
+    reach = 2.0 * float(np.max(r)) * (1.0 + slack)
+    pairs = cKDTree(pos).query_pairs(reach, output_type="ndarray")
+    if len(pairs) == 0:
+        empty = np.zeros(0, dtype=int)
+        return empty, empty, np.zeros(0)
+    i, j = pairs[:, 0], pairs[:, 1]
+    gap = np.linalg.norm(pos[i] - pos[j], axis=1) - r[i] - r[j]
+    keep = gap < slack * np.minimum(r[i], r[j])
+    return i[keep], j[keep], gap[keep]
+
+
+def max_pair_overlap(x, y, z, r) -> tuple[float, float]:
+    """Deepest sphere–sphere contact: (max δ/(r_i + r_j), max δ/min(r_i, r_j)); 0 if none.
+
+    δ/(r_i + r_j) is the per-sphere deformation δ/(2R) of notes section 10 for equal spheres, the
+    quantity ``max_overlap_ratio`` / ``soft_overlap_ratio`` bound.
+    """
+    r = np.asarray(r, float)
+    i, j, gap = _pairs(x, y, z, r)
+    if gap.size == 0:
+        return 0.0, 0.0
+    depth = -gap
+    relative = depth / (r[i] + r[j])
+    of_smaller = depth / np.minimum(r[i], r[j])
+    return float(max(relative.max(), 0.0)), float(max(of_smaller.max(), 0.0))
+
+
+def heap_cluster(x, y, z, r, tolerance: float = 0.1) -> np.ndarray:
+    """Mask of the heap: the connected group of touching spheres with the largest volume.
+
+    Two spheres touch when their gap is below ``tolerance`` times the smaller radius. Strays
+    (spheres that rolled or bounced away) are not part of the pile the paper photographs.
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    r = np.asarray(r, float)
+    n = len(r)
+    if n == 0:
+        return np.zeros(0, dtype=bool)
+    i, j, _ = _pairs(x, y, z, r, slack=tolerance)
+    graph = coo_matrix((np.ones(i.size), (i, j)), shape=(n, n))
+    _, label = connected_components(graph, directed=False)
+    volume = np.bincount(label, weights=r**3)
+    return label == int(np.argmax(volume))
+
+
+def measure(run_dir: Path, options: dict) -> tuple[dict[str, float], list[str]]:
+    """Responses of one finished repose run (see the module docstring)."""
+    from cotcal.analysis.heap import plot_repose_audit, repose_angle
+    from cotcal.parsers.dump import read_last_frame, require_columns
+    from cotcal.parsers.log import parse_log
+
+    run_dir = Path(run_dir)
+    log_text = (run_dir / "log.liggghts").read_text(errors="replace")
+    inserted, status = _status(log_text)
+    expected = int(options["n_particles"])
+    if inserted is None or not status:
+        raise ParseError(f"{run_dir}/log.liggghts: no COTCAL_INSERTED/COTCAL_STATUS line")
+    if inserted < expected:
+        raise MeasurementError(
+            f"only {inserted} of {expected} particles were inserted (region too small, or "
+            "pour_interval too short for the previous particle to leave the insertion region)")
+    log = parse_log(log_text)
+    # thermo column of c_vmax is "vmax"; an empty domain reports -1e20
+    peak = max((float(np.nanmax(run["vmax"])) for run in log.runs if "vmax" in run
+                and len(run["vmax"])), default=0.0)
+    atoms = int(status.get("atoms", -1))
+    if atoms < inserted:
+        raise MeasurementError(
+            f"{inserted - atoms} of {inserted} particles were lost (left the domain; LIGGGHTS "
+            f"deletes them silently); peak speed {peak:.2f} m/s — contacts blew apart or a "
+            "particle left the plate")
+    if peak > BLOWUP_SPEED:
+        raise MeasurementError(f"a particle reached {peak:.1f} m/s: the contacts blew apart")
+    snap, warnings = read_last_frame(run_dir / "final.dump")
+    require_columns(snap, ("x", "y", "z", "radius"))
+    x, y, z, r = (np.asarray(snap.data[k], float) for k in ("x", "y", "z", "radius"))
+    if len(x) != atoms:
+        raise MeasurementError(f"final.dump holds {len(x)} particles, the log says {atoms}")
+    outlet_z = float(options["outlet_z"])
+    in_funnel = z > outlet_z - r
+    on_plate = ~in_funnel
+    relative, of_smaller = max_pair_overlap(x, y, z, r)
+    wall_sink = float(np.max((r - z) / r)) if len(z) else 0.0
+    limit = float(options.get("max_overlap_ratio", 0.3))
+    if relative > limit or wall_sink > limit:
+        raise MeasurementError(
+            f"spheres sank into each other: deepest contact δ/(r_i+r_j) = {relative:.2f} "
+            f"({of_smaller:.2f} of the smaller radius), plate δ/R = {wall_sink:.2f}, above "
+            f"max_overlap_ratio = {limit:g}: cohesion too strong for this stiffness")
+    if relative > float(options.get("soft_overlap_ratio", 0.2)):
+        warnings.append(f"deep contacts: δ/(r_i+r_j) = {relative:.2f} in the settled heap, above "
+                        f"the soft ceiling {options.get('soft_overlap_ratio', 0.2):g}")
+    responses: dict[str, float] = {
+        "retained_in_funnel": int(in_funnel.sum()), "n_on_plate": int(on_plate.sum()),
+        "n_inserted": inserted, "mass_g": float(np.sum(snap.data["mass"])) * 1e3
+        if "mass" in snap.data else math.nan,
+        "settle_time_s": status.get("time", math.nan),
+        "final_vmax": status.get("vmax", math.nan), "peak_speed": peak,
+        "max_overlap_ratio": relative, "max_overlap_of_smaller": of_smaller,
+    }
+    settled = status.get("streak", 0) >= int(options["hold_chunks"])
+    responses["settled"] = int(settled)
+    if not settled:
+        warnings.append(f"not settled within max_time: fastest particle "
+                        f"{status.get('vmax', math.nan):.3g} m/s at t = {status.get('time', 0):.2f} s")
+    if in_funnel.any():
+        warnings.append(f"{int(in_funnel.sum())} of {inserted} particles stayed in the funnel "
+                        "(arching at the outlet)")
+    if on_plate.sum() == 0:
+        raise MeasurementError("every particle stayed in the funnel: no heap formed")
+    px, py, pz, pr = x[on_plate], y[on_plate], z[on_plate], r[on_plate]
+    heap = heap_cluster(px, py, pz, pr)
+    hx, hy, hz, hr = px[heap], py[heap], pz[heap], pr[heap]
+    # a pile needs a second layer: some sphere resting on others, its bottom clear of the plate
+    layered = bool(np.any(hz - hr > 0.5 * hr))
+    responses.update({"n_heap": int(heap.sum()), "n_scattered": int((~heap).sum()),
+                      "heap_formed": int(layered)})
+    try:
+        result = repose_angle(hx, hy, hz, hr, base_z=0.0, n_views=int(options["n_views"]),
+                              flank=tuple(options["flank"]))
+    except MeasurementError:
+        if layered:
+            raise
+        result = None
+    if layered:
+        flanks = [v[side] for v in result.per_view for side in ("left_deg", "right_deg")]
+        flanks = [f for f in flanks if math.isfinite(f)]
+        responses.update({
+            "repose_angle_deg": result.angle_deg, "left_deg": result.left_deg,
+            "right_deg": result.right_deg,
+            "view_sd_deg": float(np.std(flanks, ddof=1)) if len(flanks) > 1 else math.nan,
+            "heap_height_mm": result.apex_height * 1e3,
+            "silhouette_angle_deg": result.angle_deg,
+        })
+        for view in result.per_view:
+            tag = f"{view['azimuth_deg']:g}"
+            responses[f"view{tag}_left_deg"] = view["left_deg"]
+            responses[f"view{tag}_right_deg"] = view["right_deg"]
+        warnings += result.warnings
+        title = (f"angle {result.angle_deg:.1f}° (left {result.left_deg:.1f}, right "
+                 f"{result.right_deg:.1f}); heap {int(heap.sum())}, scattered "
+                 f"{int((~heap).sum())}, in funnel {int(in_funnel.sum())}")
+    else:
+        # Like the paper's Tables 6 and 8 (0° where no pile formed): a single layer has no flank;
+        # its silhouette is a row of sphere outlines, whose "angle" is kept for reference only.
+        silhouette = result.angle_deg if result is not None else math.nan
+        responses.update({"repose_angle_deg": 0.0, "left_deg": 0.0, "right_deg": 0.0,
+                          "view_sd_deg": 0.0,
+                          "heap_height_mm": float(np.max(hz + hr)) * 1e3,
+                          "silhouette_angle_deg": silhouette})
+        warnings.append(f"no pile formed: the {int(heap.sum())} spheres of the largest cluster "
+                        f"lie in one layer ({int((~heap).sum())} scattered); angle recorded as 0° "
+                        f"(silhouette of the outlines: {silhouette:.1f}°)")
+        title = (f"no pile (single layer): angle recorded as 0°, outline silhouette "
+                 f"{silhouette:.1f}°; heap {int(heap.sum())}, scattered {int((~heap).sum())}")
+    if options.get("audit", True) and result is not None:
+        with _PLOT_LOCK:
+            plot_repose_audit(result, run_dir / "audit.png", title=title)
+    return responses, warnings
+
+
+# ----------------------------------------------------------------------------- plan / campaign
+def plan(case: Case) -> list[dict[str, Any]]:
+    """Cost estimate per stage of ``cotcal calibrate repose`` (for ``cotcal plan``)."""
+    from cotcal.calibrate_repose import stage_run_counts
+
+    test = test_config(case)
+    mat = case.materials[test.material]
+    counts = size_counts(case, test)
+    atoms = sum(c.count for c in counts)
+    r_min = min(c.radius for c in counts if c.count)
+    r_max = max(c.radius for c in counts if c.count)
+    t_r = physics.rayleigh_time(r_min, mat)
+    dt = test.timestep_fraction * t_r
+    steps = math.ceil(test.max_time / dt)  # max_time covers the pour and the settling
+    k_max = test.factors.cohesion_energy_density[1]
+    rest = cohesion.resting_overlap_ratio(k_max, r_max, mat.density, pair_e_star(case, test))
+    speed = physics.free_fall_speed(test.outlet_height + test.funnel_height, test.gravity)
+    impact = physics.impact_overlap(r_max, speed, mat, case.materials[test.plate])
+    rows = []
+    for stage, runs in stage_run_counts(case).items():
+        rows.append({
+            "setup": stage, "atoms": atoms, "runs": runs,
+            "rayleigh_time_s": t_r, "timestep_s": dt, "steps_per_run": steps,
+            "shear_modulus_pa": mat.shear_modulus,
+            # pair contact at the largest k of the range, largest sphere (δ = 2·R·ratio)
+            "resting_overlap_mm": 2 * r_max * rest * 1e3,
+            "impact_overlap_mm": impact * 1e3,
+            # measured (12 spheres, 2 cores busy): 0.55–0.72 s per LIGGGHTS run (0.35 s of it
+            # start-up; most heaps settle in 1.5–3 s of the max_time) + ~0.3 s for the audit PNG
+            "est_wall_s_per_run": 0.45 + 0.4 * atoms * steps * 1e-6 + 0.3,
+            "disk_mb_per_run": 0.26,
+        })
+    return rows
+
+
+def run_campaign(case: Case, out_dir: Path, settings, *, executor, progress: bool = True,
+                 quick: bool = False) -> dict:
+    """The whole calibration (all stages) in ``out_dir``; used by ``cotcal reproduce``."""
+    from cotcal.calibrate_repose import run_calibration
+
+    return run_calibration(case, Path(out_dir), settings, executor=executor, stage="all",
+                           progress=progress, replicates=2 if quick else None)
+
+
+def _f(value, fmt: str = ".2f") -> str:
+    return "—" if value is None or (isinstance(value, float) and not math.isfinite(value)) \
+        else format(value, fmt)
+
+
+def print_summary(summary: dict, echo) -> None:
+    """Human-readable digest of a repose calibration summary (``cotcal calibrate repose``)."""
+    runs = summary.get("runs", {})
+    echo(f"repose: status {summary['status']}; {runs.get('total', 0)} simulations "
+         f"({runs.get('run_now', 0)} run now, {runs.get('reused', 0)} reused, "
+         f"{runs.get('failed', 0)} failed), {summary.get('campaign_wall_s', 0):.0f} s "
+         f"→ {summary.get('out_dir', '')}")
+    bounds = summary.get("x4_bounds") or {}
+    if bounds:
+        echo(f"  screening: X4 = {bounds['low']:g} … {bounds['high']:g} J/m³ (usable up to "
+             f"{bounds['usable_max']:g}); favourable max {_f(bounds.get('favourable_max_deg'))}°, "
+             f"unfavourable max {_f(bounds.get('unfavourable_max_deg'))}°")
+    ascent = summary.get("ascent") or {}
+    if ascent.get("best_step") is not None:
+        echo(f"  steepest ascent: {_f(ascent.get('min_mean_deg'))} … "
+             f"{_f(ascent.get('max_mean_deg'))}°, kept step {ascent['best_step']}")
+    noise = summary.get("noise_floor") or {}
+    if noise:
+        echo(f"  noise floor: sd {_f(noise.get('sd_deg'))}° over {noise.get('n_runs')} centre "
+             f"runs; replicates for ±half-width at {noise.get('confidence', 0):.0%}: "
+             f"{noise.get('replicates_needed')}")
+    fit = summary.get("fit") or {}
+    if fit.get("status"):
+        reach = (fit.get("evidence") or {}).get("reachable_in_box_deg") or [math.nan, math.nan]
+        echo(f"  RSM: R² {_f(fit.get('r2'), '.3f')} (adj {_f(fit.get('r2_adj'), '.3f')}, model "
+             f"p {_f(fit.get('model_p'), '.3g')}, significant {fit.get('significant_terms')}), "
+             f"reachable {_f(reach[0])} … {_f(reach[1])}° → {fit['status']}")
+        if fit.get("solution"):
+            echo(f"  solution: {fit['solution']['params']}")
+        if fit.get("message"):
+            echo(f"  {fit['message']}")
+    ver = summary.get("verification") or {}
+    if ver:
+        flag = " (best reachable, not calibrated)" if ver.get("best_reachable_only") else ""
+        echo(f"  verification{flag}: {_f(ver.get('mean_deg'))} ± {_f(ver.get('sd_deg'))}° "
+             f"(n = {ver.get('n_ok')}, CI {[round(c, 2) for c in ver.get('ci_deg') or []]}), "
+             f"error {_f(ver.get('rel_error_pct'))} % (tolerance {ver.get('tolerance_pct')} %: "
+             f"{'met' if ver.get('within_tolerance') else 'not met'}; target "
+             f"{'inside' if ver.get('target_in_ci') else 'outside'} the CI)")
+    for warning in summary.get("warnings", [])[:12]:
+        echo(f"  warning: {warning}")
