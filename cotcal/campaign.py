@@ -76,6 +76,7 @@ def run_sweep_campaign(
         "setups": {}, "calibrated": {}, "warnings": [],
     }
     with CampaignLock(out_dir):
+        _prewarm_imports(plots)
         sweep_specs = [spec for setup in setups for spec in setup.sweep]
         batch = run_points(sweep_specs, out_dir, settings, executor=executor,
                            progress=progress, retry_failed=retry_failed,
@@ -132,6 +133,9 @@ def run_sweep_campaign(
             summary["calibrated"][f"{setup.pair}.{setup.factor}"] = round(inv.x, 6)
             if verify:
                 verify_specs.append((setup, setup.make_point(round(inv.x, 6), "verify")))
+        # The curves are known now: draw them while LIGGGHTS verifies (the star marks the
+        # calibrated value at the measured response), so plotting adds no wall time.
+        plotter = _PlotThread(setups, summary, out_dir) if plots else None
         if verify_specs:
             vbatch = run_points([s for _, s in verify_specs], out_dir, settings, executor=executor,
                                 progress=progress, description=f"{test} verify")
@@ -158,8 +162,8 @@ def run_sweep_campaign(
         summary["runs"] = _run_counts(all_results, batch)
         summary["status"] = "ok" if all("calibrated" in e for e in summary["setups"].values()) \
             else "incomplete"
-        if plots:
-            summary["plots"] = _plot_setups(setups, summary, out_dir)
+        if plotter is not None:
+            summary["plots"] = plotter.result()
         write_json_atomic(out_dir / "summary.json", summary)
     return summary
 
@@ -172,6 +176,41 @@ def _run_counts(results: list[dict], batch: BatchOutcome) -> dict:
         "failed": sum(1 for r in results if r.get("status") != "ok"),
         "liggghts_wall_s": round(sum(r.get("wall_s") or 0.0 for r in results), 3),
     }
+
+
+def _prewarm_imports(plots: bool) -> None:
+    """Import pandas (and matplotlib) while the first LIGGGHTS runs start, not after them."""
+    import importlib
+    import threading
+
+    names = ["pandas"] + (["matplotlib.figure", "matplotlib.backends.backend_agg"] if plots else [])
+    threading.Thread(target=lambda: [importlib.import_module(n) for n in names],
+                     name="cotcal-imports", daemon=True).start()
+
+
+class _PlotThread:
+    """Render the setup plots in a background thread; ``result()`` waits for the file names."""
+
+    def __init__(self, setups: list[SweepSetup], summary: dict, out_dir: Path):
+        import threading
+
+        self._paths: dict[str, str] = {}
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._run, args=(setups, summary, out_dir),
+                                        name="cotcal-plots", daemon=True)
+        self._thread.start()
+
+    def _run(self, setups, summary, out_dir) -> None:
+        try:
+            self._paths = _plot_setups(setups, summary, out_dir)
+        except BaseException as err:  # re-raised in the main thread
+            self._error = err
+
+    def result(self) -> dict[str, str]:
+        self._thread.join()
+        if self._error is not None:
+            raise self._error
+        return self._paths
 
 
 def _plot_setups(setups: list[SweepSetup], summary: dict, out_dir: Path) -> dict[str, str]:
@@ -187,11 +226,7 @@ def _plot_setups(setups: list[SweepSetup], summary: dict, out_dir: Path) -> dict
         y = [p[setup.response] for p in entry["points"]]
         fit = fit_polynomial(x, y, degree=2)
         path = out_dir / f"{setup.name}.png"
-        solution = None
-        if "verification" in entry and entry["verification"].get("status") == "ok":
-            solution = (entry["calibrated"], entry["verification"][setup.response])
-        elif "calibrated" in entry:
-            solution = (entry["calibrated"], setup.measured)
+        solution = (entry["calibrated"], setup.measured) if "calibrated" in entry else None
         plot_curve(fit, x, y, target=setup.measured, solution=solution, path=path,
                    xlabel=setup.factor_label, ylabel=setup.response_label,
                    title=f"{summary['test']}: {setup.name}")

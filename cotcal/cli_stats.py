@@ -10,15 +10,17 @@ import io
 import math
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import numpy as np
-import pandas as pd
 import typer
 
 from cotcal.cli_common import emit_json, handle_errors
 from cotcal.design.coding import Factor
 from cotcal.errors import ConfigError
+
+if TYPE_CHECKING:  # pandas costs 0.2 s of start-up for every cotcal command; import it lazily
+    import pandas as pd
 
 __all__ = ["design_app", "fit_app", "invert_app", "read_table"]
 
@@ -47,6 +49,8 @@ def read_table(path: str | Path, columns: Sequence[str]) -> pd.DataFrame:
         Missing/unreadable file, missing column (the message lists the available ones),
         empty or non-numeric cell (the message gives row, file line and column).
     """
+    import pandas as pd
+
     path = Path(path)
     if not path.is_file():
         raise ConfigError(
@@ -399,6 +403,8 @@ def fit_curve(
 
     Example: cotcal fit curve table3.csv --x e_pair1 --y h1_mm --json
     """
+    import pandas as pd
+
     frame, fit = _load_curve(table, x, y, degree)
     payload = _curve_payload(fit, x)
     payload["equation"] = fit.equation(x, y)
@@ -474,6 +480,8 @@ def fit_rsm(
 
     Example: cotcal fit rsm table10.csv --response Y --factors X1,X2,X3,X4 --levels X1=0.51:0.39
     """
+    import pandas as pd
+
     frame, fit = _load_rsm(table, response, factors, levels)
     payload = _rsm_payload(fit)
     if plot is not None:
@@ -608,6 +616,8 @@ def invert_rsm_command(
 
     Example: cotcal invert rsm t.csv --response Y --factors A,B,C,D --target 47.46 --fix B=0.14
     """
+    import pandas as pd
+
     from cotcal.stats.invert import invert_rsm
 
     frame, fit = _load_rsm(table, response, factors, levels)

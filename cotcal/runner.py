@@ -110,18 +110,25 @@ def run_liggghts(run_dir: Path, settings: RunnerSettings) -> RunRecord:
             return RunRecord(None, 0.0, False, f"cannot start {argv[0]}: {exc.strerror}", "")
         with _LIVE_LOCK:
             _LIVE.add(proc)
-        timed_out = False
-        try:
-            proc.wait(timeout=settings.timeout_s)
-        except subprocess.TimeoutExpired:
-            timed_out = True
+        # Popen.wait(timeout) polls with sleeps of up to 50 ms, which adds ~25 ms to every run;
+        # a timer that kills the group lets the wait itself block in waitpid.
+        timed_out = threading.Event()
+
+        def expire() -> None:
+            timed_out.set()
             _signal_group(proc, signal.SIGKILL)
+
+        timer = threading.Timer(settings.timeout_s, expire)
+        timer.daemon = True
+        timer.start()
+        try:
             proc.wait()
         finally:
+            timer.cancel()
             with _LIVE_LOCK:
                 _LIVE.discard(proc)
     wall = time.monotonic() - start
-    return judge_run(run_dir, proc.returncode, wall, timed_out, settings.timeout_s)
+    return judge_run(run_dir, proc.returncode, wall, timed_out.is_set(), settings.timeout_s)
 
 
 def thermo_problem(log) -> str:

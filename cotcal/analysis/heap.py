@@ -551,11 +551,10 @@ def plot_repose_audit(
     -------
     Path
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    # The object-oriented API (no pyplot): thread-safe, so runs can draw their audits at once.
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.collections import EllipseCollection
+    from matplotlib.figure import Figure
 
     profiles = result.profiles
     if not profiles:
@@ -563,7 +562,9 @@ def plot_repose_audit(
     n = len(profiles)
     ncols = min(n, 2)
     nrows = math.ceil(n / ncols)
-    fig, axes = plt.subplots(nrows, ncols, figsize=(6.0 * ncols, 3.6 * nrows), squeeze=False)
+    fig = Figure(figsize=(6.0 * ncols, 3.6 * nrows))
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(nrows, ncols, squeeze=False)
     for ax, prof, view in zip(axes.ravel(), profiles, result.per_view, strict=False):
         if prof.discs is not None:
             d = prof.discs
@@ -648,8 +649,8 @@ def plot_repose_audit(
         f"(left {result.left_deg:.2f}, right {result.right_deg:.2f})",
         fontsize=10,
     )
-    fig.tight_layout()
+    # fixed margins instead of tight_layout(), which costs a whole extra draw per audit image
+    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.08, top=0.9, wspace=0.18, hspace=0.35)
     path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    fig.savefig(path, dpi=90)
     return path

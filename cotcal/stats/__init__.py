@@ -1,27 +1,27 @@
 """Statistics stage: calibration curves, response-surface fits, ANOVA and inversion.
 
 Plotting lives in :mod:`cotcal.stats.plots` (imports matplotlib lazily, not re-exported).
+Names are resolved lazily (PEP 562): a drop campaign needs only the numpy curve fit, and
+importing scipy.stats for the ANOVA would cost it ~0.5 s of start-up.
 """
 
-from cotcal.stats.anova import ANOVA_COLUMNS, anova_table, pure_error
-from cotcal.stats.curve import CurveFit, CurveInversion, fit_polynomial, invert_curve
-from cotcal.stats.invert import Solution, invert_rsm, reachable_range
-from cotcal.stats.rsm import RSMFit, Term, fit_quadratic, model_matrix, quadratic_terms
+from __future__ import annotations
 
-__all__ = [
-    "ANOVA_COLUMNS",
-    "CurveFit",
-    "CurveInversion",
-    "RSMFit",
-    "Solution",
-    "Term",
-    "anova_table",
-    "fit_polynomial",
-    "fit_quadratic",
-    "invert_curve",
-    "invert_rsm",
-    "model_matrix",
-    "pure_error",
-    "quadratic_terms",
-    "reachable_range",
-]
+import importlib
+
+_WHERE = {
+    "ANOVA_COLUMNS": "anova", "anova_table": "anova", "pure_error": "anova",
+    "CurveFit": "curve", "CurveInversion": "curve", "fit_polynomial": "curve",
+    "invert_curve": "curve",
+    "Solution": "invert", "invert_rsm": "invert", "reachable_range": "invert",
+    "RSMFit": "rsm", "Term": "rsm", "fit_quadratic": "rsm", "model_matrix": "rsm",
+    "quadratic_terms": "rsm",
+}
+
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name: str):
+    if name in _WHERE:
+        return getattr(importlib.import_module(f"cotcal.stats.{_WHERE[name]}"), name)
+    raise AttributeError(f"module 'cotcal.stats' has no attribute {name!r}")

@@ -30,7 +30,6 @@ from __future__ import annotations
 import itertools
 import math
 import random
-import threading
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -57,7 +56,6 @@ RESPONSES = ("repose_angle_deg", "left_deg", "right_deg", "retained_in_funnel", 
 #: A particle faster than this (m/s) at any thermo output means the contacts blew apart.
 BLOWUP_SPEED = 20.0
 FIRST_PRIME = 10007
-_PLOT_LOCK = threading.Lock()  # pyplot is not thread-safe; measure() runs in executor threads
 
 
 @dataclass(frozen=True)
@@ -541,8 +539,7 @@ def measure(run_dir: Path, options: dict) -> tuple[dict[str, float], list[str]]:
         title = (f"no pile (single layer): angle recorded as 0°, outline silhouette "
                  f"{silhouette:.1f}°; heap {int(heap.sum())}, scattered {int((~heap).sum())}")
     if options.get("audit", True) and result is not None:
-        with _PLOT_LOCK:
-            plot_repose_audit(result, run_dir / "audit.png", title=title)
+        plot_repose_audit(result, run_dir / "audit.png", title=title)
     return responses, warnings
 
 

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import subprocess
 import sys
 import tempfile
@@ -40,7 +39,7 @@ CASE = ROOT / "cases" / "cotton.toml"
 def bare_runs(deck_dirs: list[Path], exe: str, jobs: int) -> float:
     """Wall time of running every deck with plain LIGGGHTS, `jobs` at a time (xargs -P)."""
     for d in deck_dirs:
-        for name in ("log.liggghts", "trajectory.txt"):
+        for name in ("log.liggghts", "trajectory.txt", "final.dump"):
             (d / name).unlink(missing_ok=True)
     script = f'cd "$1" && exec {exe} -in in.liggghts -log log.liggghts > /dev/null 2>&1'
     start = time.perf_counter()
@@ -123,31 +122,44 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         dirs = write_decks(specs, Path(tmp))
         for jobs in (1, 2):
-            report[f"8_bare_jobs{jobs}_s"] = round(best_of(2, lambda j=jobs: bare_runs(dirs, exe, j)), 3)
+            report[f"8_bare_jobs{jobs}_s"] = round(best_of(3, lambda j=jobs: bare_runs(dirs, exe, j)), 3)
     for jobs in (1, 2):
-        report[f"8_cotcal_jobs{jobs}_s"] = round(best_of(2, lambda j=jobs: pipeline_time(specs, exe, j)), 3)
+        report[f"8_cotcal_jobs{jobs}_s"] = round(best_of(3, lambda j=jobs: pipeline_time(specs, exe, j)), 3)
         report[f"8_ratio_jobs{jobs}"] = round(report[f"8_cotcal_jobs{jobs}_s"] / report[f"8_bare_jobs{jobs}_s"], 3)
     report["speedup_2_jobs"] = round(report["8_cotcal_jobs1_s"] / report["8_cotcal_jobs2_s"], 3)
+    report["speedup_2_jobs_bare"] = round(report["8_bare_jobs1_s"] / report["8_bare_jobs2_s"], 3)
 
     # the whole CLI campaign, fresh, versus its own decks run bare at the same parallelism
     all_specs = [spec for s in drop.sweep_setups(case) for spec in s.sweep]
-    with tempfile.TemporaryDirectory() as tmp:
-        out = Path(tmp) / "campaign"
-        start = time.perf_counter()
-        subprocess.run([str(ROOT / ".venv" / "bin" / "cotcal"), "run", "drop", str(CASE),
-                        "--out", str(out), "--jobs", "2", "--no-progress"], check=True,
-                       stdout=subprocess.DEVNULL)
-        report["campaign_cotcal_s"] = round(time.perf_counter() - start, 3)
-        decks = sorted(p for p in (out / "runs").iterdir())
-        for d in decks:
-            for name in list(d.iterdir()):
-                if name.name not in ("in.liggghts", "plate.stl"):
-                    name.unlink()
-        report["campaign_decks"] = len(decks)
-        report["campaign_bare_s"] = round(bare_runs(decks, exe, 2), 3)
-        report["campaign_ratio"] = round(report["campaign_cotcal_s"] / report["campaign_bare_s"], 3)
-        shutil.rmtree(out)
+    for label, extra in (("campaign", []), ("campaign_noplots", ["--no-plots"])):
+        with tempfile.TemporaryDirectory() as tmp:
+            out = Path(tmp) / "campaign"
+            start = time.perf_counter()
+            subprocess.run([str(ROOT / ".venv" / "bin" / "cotcal"), "run", "drop", str(CASE),
+                            "--out", str(out), "--jobs", "2", "--no-progress", *extra], check=True,
+                           stdout=subprocess.DEVNULL)
+            report[f"{label}_cotcal_s"] = round(time.perf_counter() - start, 3)
+            decks = sorted(p for p in (out / "runs").iterdir())
+            for d in decks:
+                for name in list(d.iterdir()):
+                    if name.name not in ("in.liggghts", "plate.stl"):
+                        name.unlink()
+            report["campaign_decks"] = len(decks)
+            report[f"{label}_bare_s"] = round(bare_runs(decks, exe, 2), 3)
+            report[f"{label}_ratio"] = round(report[f"{label}_cotcal_s"] / report[f"{label}_bare_s"], 3)
     report["sweep_points"] = len(all_specs)
+
+    # heavier points: 6 repose runs (funnel, 12 cohesive spheres, settle loop, audit PNG)
+    from cotcal.vtests import repose
+
+    params = {"restitution": 0.4, "rolling_friction": 0.16, "static_friction": 0.88,
+              "cohesion_energy_density": 1000.0}
+    rspecs = [repose.make_point(case, params, phase="bench", replicate=r) for r in range(6)]
+    with tempfile.TemporaryDirectory() as tmp:
+        dirs = write_decks(rspecs, Path(tmp))
+        report["repose6_bare_jobs2_s"] = round(bare_runs(dirs, exe, 2), 3)
+    report["repose6_cotcal_jobs2_s"] = round(pipeline_time(rspecs, exe, 2), 3)
+    report["repose6_ratio_jobs2"] = round(report["repose6_cotcal_jobs2_s"] / report["repose6_bare_jobs2_s"], 3)
     report["dump"] = dump_throughput()
 
     width = max(len(k) for k in report)
