@@ -93,6 +93,18 @@ class Surrogate:
         return math.sqrt(self.gp.kernel_.k2.noise_level) * float(self.gp._y_train_std)
 
 
+K_INDEX = FACTORS.index("cohesion_energy_density")
+SINKING = "sank"  # the repose test's failure reason when contacts collapse
+
+
+def _cohesion_ceiling(runs: list[dict], bounds) -> float:
+    """Unit-cube cohesion below the smallest k whose run failed by sinking (1.0 if none)."""
+    lo, hi = bounds["cohesion_energy_density"]
+    sunk = [r["cohesion_energy_density"] for r in runs
+            if r.get("status") != "ok" and SINKING in str(r.get("reason", ""))]
+    return min([1.0] + [0.98 * (k - lo) / (hi - lo) for k in sunk])
+
+
 def _unit_to_natural(u: np.ndarray, bounds: dict[str, tuple[float, float]]) -> list[dict]:
     lo = np.array([bounds[f][0] for f in FACTORS])
     hi = np.array([bounds[f][1] for f in FACTORS])
@@ -161,9 +173,22 @@ def run_sequential(out: Path, evaluate: Evaluator, settings: SequentialSettings)
         evaluate_rows("initial", _unit_to_natural(lhs, settings.bounds))
         status, solution, verification = "budget_exhausted", None, None
         evidence: dict = {}
+        all_candidates = rng_candidates
         while True:
+            # Runs whose contacts collapsed (spheres sinking into each other) mark the physical
+            # ceiling of the cohesion: candidates at or above it are dropped, never pushed.
+            ceiling = _cohesion_ceiling(runs, settings.bounds)
+            rng_candidates = all_candidates[all_candidates[:, K_INDEX] < ceiling]
             ok = [r for r in runs if r.get("status") == "ok" and np.isfinite(r.get(RESPONSE, np.nan))]
             if len(ok) < 4:
+                if settings.max_runs - len(runs) >= settings.batch_size and len(rng_candidates):
+                    extra = qmc.LatinHypercube(d=len(FACTORS), seed=settings.seed + len(runs)).random(
+                        max(settings.batch_size, 4 - len(ok)))
+                    extra[:, K_INDEX] *= ceiling  # inside the feasible part of the box
+                    evaluate_rows("initial", _unit_to_natural(extra, settings.bounds))
+                    continue
+                _write_outputs(out, runs, {"status": "failed", "target_deg": settings.target,
+                                           "tolerance_pct": settings.tolerance_pct})
                 raise StatsError(f"only {len(ok)} successful repose runs; cannot fit a surrogate "
                                  f"(see {out}/runs.csv for the failures)")
             x = _natural_to_unit(ok, settings.bounds)
@@ -176,6 +201,9 @@ def run_sequential(out: Path, evaluate: Evaluator, settings: SequentialSettings)
                         "best_observed_deg": float(y[np.argmin(np.abs(y - settings.target))]),
                         "max_observed_deg": float(np.max(y)),
                         "noise_sd_deg": model.noise_sd}
+            evidence["cohesion_ceiling"] = float(
+                settings.bounds["cohesion_energy_density"][0] + ceiling * np.diff(
+                    settings.bounds["cohesion_energy_density"])[0])
             history.append({"runs": len(runs), **evidence})
             if evidence["max_upper_bound_deg"] < settings.target - tol or \
                     evidence["min_lower_bound_deg"] > settings.target + tol:
@@ -302,7 +330,8 @@ def run_sequential_repose(case, out: Path, runner_settings, *, executor, progres
     batch = max(1, getattr(executor, "workers", 1))
     settings = SequentialSettings(
         target=test.target_angle_deg, bounds=bounds, tolerance_pct=tolerance_pct,
-        n_initial=n_initial or max(2 * len(FACTORS) + 2, batch), batch_size=batch,
+        # 2k + 2 space-filling runs, but never more than half the budget
+        n_initial=n_initial or max(min(2 * len(FACTORS) + 2, max_runs // 2), batch), batch_size=batch,
         verify_replicates=verify_replicates, max_runs=max_runs, seed=seed)
     evaluate = LiggghtsEvaluator(case, Path(out), runner_settings, executor, progress=progress)
     return run_sequential(Path(out), evaluate, settings)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import difflib
 import hashlib
 import json
+import math
 import os
 import shutil
 import tomllib
@@ -335,6 +336,11 @@ class SpreadTest(_Strict):
     floor_height: PositiveFloat = Field(0.15, description="box floor above the belt, m")
     baffle_length: PositiveFloat = Field(0.25, description="baffle plate length, m")
     baffle_side_height: PositiveFloat = Field(0.10, description="baffle side walls, m")
+    gate_length: NonNegativeFloat = Field(
+        0.0, description="throttling gate plate length, m (0 = no gate, open chute outlet)")
+    gate_hinge_height: PositiveFloat = Field(
+        0.13, description="gate hinge above the box floor at the outlet lip, m; the gap under "
+                          "the gate's lower edge is gate_hinge_height − gate_length·sin(angle)")
     vibration_amplitude: PositiveFloat = Field(0.002, description="amplitude along the stroke, m")
     vibration_angle_deg: Annotated[float, Field(ge=0, le=90)] = Field(
         30.0, description="stroke direction above horizontal, towards the outlet, degrees")
@@ -381,6 +387,17 @@ class SpreadTest(_Strict):
             raise ValueError(f"factory {fx} x {fy} m does not fit over the box {lx} x {ly} m")
         if self.belt_start > self.baffle_length * 0.5:
             raise ValueError("belt_start must lie under the baffle (x < baffle tip)")
+        if self.gate_length > 0:
+            if self.gate_length + fx > lx:
+                raise ValueError(f"gate ({self.gate_length} m) + factory ({fx} m) do not fit in "
+                                 f"the box length {lx} m (the factory sits behind the gate)")
+            big = max(r.diameter for r in self.residue_sizes) * max(self.size_scales)
+            for c in self.conditions:
+                gap = self.gate_hinge_height - self.gate_length * math.sin(
+                    math.radians(c.baffle_angle_deg))
+                if gap <= big:
+                    raise ValueError(f"{c.name}: gate gap {gap:.3f} m does not pass the largest "
+                                     f"residue ({big:.3f} m)")
         names = [c.name for c in self.conditions]
         if len(set(names)) != len(names):
             raise ValueError(f"condition names must be unique, found {names}")

@@ -186,3 +186,24 @@ def belt_frame(x_start: float, length: float, width: float, skirt_height: float,
         _quad((xa, ya, zc), (xa, ya, zt), (xb, ya, zt), (xb, ya, zc)),
         _quad((xa, yb, zc), (xb, yb, zc), (xb, yb, zt), (xa, yb, zt)),
     )
+
+
+def gate(length: float, width: float, angle_deg: float, *, hinge_x: float,
+         hinge_z: float, wall_top_z: float | None = None) -> meshio.Mesh:
+    """Throttling gate of the spread box: a plate hinged at ``(hinge_x, hinge_z)`` above the
+    outlet lip, sloping DOWN into the box (towards −x) at ``angle_deg`` below horizontal.
+
+    Its lower edge, at ``x = hinge_x − length·cos a``, ``z = hinge_z − length·sin a``, leaves
+    the gap through which the vibration must convey the material; a steeper angle gives a
+    narrower gap. Full ``width`` (it spans the box between the side walls). With
+    ``wall_top_z`` a vertical wall rises from the lower edge to that height, so material piled
+    behind the gate cannot climb onto the plate and leave over the hinge. 2 or 4 triangles, m.
+    """
+    a = np.radians(angle_deg)
+    x0, z0 = hinge_x - length * np.cos(a), hinge_z - length * np.sin(a)
+    hy = width / 2.0
+    parts = [_quad((x0, -hy, z0), (hinge_x, -hy, hinge_z), (hinge_x, hy, hinge_z), (x0, hy, z0))]
+    if wall_top_z is not None and wall_top_z > z0:
+        parts.append(_quad((x0, -hy, z0), (x0, hy, z0), (x0, hy, wall_top_z),
+                           (x0, -hy, wall_top_z)))
+    return merge(*parts)

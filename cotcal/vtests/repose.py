@@ -178,15 +178,28 @@ def gamma_equivalents(case: Case, k: float, test: ReposeTest | None = None) -> d
 
 
 # ----------------------------------------------------------------------------- the deck
+def _primes_below(limit: int) -> np.ndarray:
+    """All primes < ``limit`` (sieve of Eratosthenes)."""
+    sieve = np.ones(limit, dtype=bool)
+    sieve[:2] = False
+    for p in range(2, math.isqrt(limit - 1) + 1):
+        if sieve[p]:
+            sieve[p * p::p] = False
+    return np.flatnonzero(sieve)
+
+
 def primes_from(start: int, count: int) -> list[int]:
     """The first ``count`` primes >= ``start``."""
-    out: list[int] = []
-    candidate = max(start, 2)
-    while len(out) < count:
-        if all(candidate % p for p in range(2, int(math.isqrt(candidate)) + 1)):
-            out.append(candidate)
-        candidate += 1
-    return out
+    start = max(start, 2)
+    # prime gaps near n average ln n: a sieve to start + 2·count·ln(...) + slack always suffices
+    # here; it is grown if not
+    limit = start + int(2 * count * math.log(start + count + 10)) + 100
+    while True:
+        primes = _primes_below(limit)
+        chosen = primes[primes >= start][:count]
+        if len(chosen) == count:
+            return [int(p) for p in chosen]
+        limit *= 2
 
 
 def seeds_for(replicate: int, n_classes: int, n_particles: int) -> list[int]:

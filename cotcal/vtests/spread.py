@@ -167,7 +167,12 @@ def machine(test: SpreadTest, condition: SpreadCondition) -> Machine:
     catch_z = -CATCH_DEPTH
     domain = (-length - 0.10, belt_x1 + 0.40, -width / 2 - 0.15, width / 2 + 0.15,
               catch_z - 0.05, top)
-    factory = (-length / 2 - fx / 2, -length / 2 + fx / 2, -fy / 2, fy / 2, f_z0, f_z0 + fz)
+    if test.gate_length > 0:
+        # behind the gate: the material falls into the box, not onto the gate plate
+        x0 = -length + (length - test.gate_length - fx) / 2
+        factory = (x0, x0 + fx, -fy / 2, fy / 2, f_z0, f_z0 + fz)
+    else:
+        factory = (-length / 2 - fx / 2, -length / 2 + fx / 2, -fy / 2, fy / 2, f_z0, f_z0 + fz)
     if tip_z <= 0.0:
         raise ConfigError(f"baffle tip at z = {tip_z:.3f} m is at or below the belt; "
                           "shorten tests.spread.baffle_length or raise floor_height")
@@ -182,7 +187,13 @@ def machine_meshes(test: SpreadTest, m: Machine) -> dict[str, Any]:
     length, width, height = test.box_size
     d = m.domain
     return {
-        "box": meshes.open_box(length, width, height, floor_z=m.floor_z, outlet_x=0.0),
+        "box": meshes.open_box(length, width, height, floor_z=m.floor_z, outlet_x=0.0)
+        if test.gate_length <= 0 else meshes.merge(
+            meshes.open_box(length, width, height, floor_z=m.floor_z, outlet_x=0.0),
+            # the gate is part of the box mesh: it vibrates with it
+            meshes.gate(test.gate_length, width, m.baffle_angle_deg, hinge_x=0.0,
+                        hinge_z=m.floor_z + test.gate_hinge_height,
+                        wall_top_z=m.floor_z + height)),
         "baffle": meshes.baffle(test.baffle_length, width, m.baffle_angle_deg, lip_x=0.0,
                                 lip_z=m.floor_z, side_height=test.baffle_side_height),
         "belt": meshes.belt(m.belt_x0, test.belt_length, width),

@@ -212,3 +212,32 @@ def test_machine_meshes(case):
     box = meshes.open_box(0.75, 1.0, 0.45, floor_z=0.15)
     assert box.points[:, 2].max() == pytest.approx(0.60)
     assert box.points[:, 0].min() == pytest.approx(-0.75)
+
+
+GATE = ["tests.spread.box_size=[1.10,1.0,0.45]", "tests.spread.gate_length=0.35",
+        "tests.spread.gate_hinge_height=0.15"]
+
+
+def test_gate_gap_follows_the_baffle_angle_and_factory_sits_behind_it(case):
+    gated = load_case(case_path(case), GATE)
+    test = gated.tests.spread
+    for cond in test.conditions:
+        m = spread.machine(test, cond)
+        box = spread.machine_meshes(test, m)["box"]
+        assert len(box.cells_dict["triangle"]) == 8 + 4  # open box + gate plate + front wall
+        a = math.radians(cond.baffle_angle_deg)
+        edge_x = -0.35 * math.cos(a)
+        # the lowest gate point is the plate's lower edge: gap above the floor
+        gate_pts = box.points[box.points[:, 0] > -1.0]
+        inner = gate_pts[(gate_pts[:, 0] > -0.99) & (gate_pts[:, 2] > m.floor_z + 1e-9)]
+        assert inner[:, 2].min() - m.floor_z == pytest.approx(0.15 - 0.35 * math.sin(a))
+        assert m.factory[1] < edge_x  # nothing falls onto the gate
+        assert m.factory[0] > m.box_x0
+    gap15 = 0.15 - 0.35 * math.sin(math.radians(15))
+    gap13 = 0.15 - 0.35 * math.sin(math.radians(13))
+    assert gap15 < gap13  # steeper baffle, narrower outlet
+
+
+def test_gate_must_pass_the_largest_residue(case):
+    with pytest.raises(ConfigError, match="largest residue"):
+        load_case(case_path(case), [*GATE, "tests.spread.gate_hinge_height=0.10"])
