@@ -105,6 +105,36 @@ def dump_throughput() -> dict:
             "one_frame_arrays_mb": round(n * 9 * 8 / 1e6, 1), "one_frame_text_mb": round(frame_mb, 1)}
 
 
+def calibration_strategies(exe: str) -> dict:
+    """LIGGGHTS runs and wall time of the repose calibration: sequential over 3 campaign seeds;
+    the paper strategy only with BENCH_PAPER=1 (≈ 15–20 min on 2 cores)."""
+    out: dict = {}
+    cotcal = str(ROOT / ".venv" / "bin" / "cotcal")
+    runs = [("sequential", s, ["--strategy", "sequential", "--seed", str(s)]) for s in (0, 1, 2)]
+    if os.environ.get("BENCH_PAPER"):
+        runs.append(("paper", 0, ["--strategy", "paper"]))
+    for strategy, seed, extra in runs:
+        with tempfile.TemporaryDirectory() as tmp:
+            start = time.perf_counter()
+            done = subprocess.run([cotcal, "calibrate", "repose", str(CASE), "--out", tmp, "--jobs", "2",
+                                   "--no-progress", "--json", *extra], capture_output=True, text=True)
+            wall = time.perf_counter() - start
+            try:
+                summary = json.loads(done.stdout)
+            except json.JSONDecodeError:
+                out[f"{strategy}_{seed}"] = {"error": done.stderr[-300:]}
+                continue
+            ver = summary.get("verification") or {}
+            out[f"{strategy}_{seed}"] = {
+                "status": summary.get("status"), "runs": summary.get("runs", {}).get("total"),
+                "wall_s": round(wall, 1),
+                "verified_mean_deg": ver.get("mean", ver.get("mean_deg")),
+                "rel_error_pct": ver.get("rel_error_pct"),
+                "noise_sd_deg": summary.get("evidence", {}).get("noise_sd_deg"),
+            }
+    return out
+
+
 def main() -> None:
     exe = resolve_executable()
     case = load_case(CASE)
@@ -161,6 +191,7 @@ def main() -> None:
     report["repose6_cotcal_jobs2_s"] = round(pipeline_time(rspecs, exe, 2), 3)
     report["repose6_ratio_jobs2"] = round(report["repose6_cotcal_jobs2_s"] / report["repose6_bare_jobs2_s"], 3)
     report["dump"] = dump_throughput()
+    report["calibration"] = calibration_strategies(exe)
 
     width = max(len(k) for k in report)
     for key, value in report.items():
