@@ -36,6 +36,25 @@ def _fmt(value: Any, digits: int = 4) -> str:
     return str(value)
 
 
+def _fmt_value(value: Any) -> str:
+    """Table cell: scalars formatted, flat dicts as `key value` pairs, number lists as ranges."""
+    if isinstance(value, dict):
+        return " · ".join(f"{k} {_fmt(v)}" for k, v in value.items() if not isinstance(v, dict | list))
+    if isinstance(value, list | tuple):
+        return " … ".join(_fmt(v) for v in value)
+    return _fmt(value)
+
+
+def _runs_line(runs: dict) -> str:
+    line = f"{runs.get('total', 0)} simulations ({runs.get('failed', 0)} failed"
+    if runs.get("reused"):
+        line += f", {runs['reused']} reused"
+    line += ")"
+    if runs.get("liggghts_wall_s") is not None:
+        line += f", {runs['liggghts_wall_s']:.1f} s of LIGGGHTS wall time"
+    return line
+
+
 def stage_summaries(campaign: Path) -> dict[str, dict]:
     """summary.json of every stage present in the campaign directory."""
     found = {}
@@ -126,6 +145,7 @@ def build_report(case: Case, campaign: Path, liggghts_version: str = "") -> dict
     """Write report.md, report.html and material-card.json into ``campaign``."""
     campaign = Path(campaign)
     summaries = stage_summaries(campaign)
+    timeline = _load(campaign / "reproduce.json") or {}
     reference = case.reference
     sections: list[dict[str, Any]] = []
     for stage in SWEEP_STAGES:
@@ -138,8 +158,7 @@ def build_report(case: Case, campaign: Path, liggghts_version: str = "") -> dict
             "title": f"{stage} test", "header": SWEEP_HEADER,
             "rows": _sweep_rows(stage, summary, reference), "plots": plots,
             "warnings": summary.get("warnings", []),
-            "runs": f"{runs.get('total', 0)} simulations ({runs.get('failed', 0)} failed), "
-                    f"{runs.get('liggghts_wall_s', 0):.1f} s of LIGGGHTS wall time",
+            "runs": _runs_line(runs),
             "extra": [f"{n}: {e['response']} vs {e['reference']['formula']}: "
                       f"{e['reference']['deviation_pct_min']:+.1f} … "
                       f"{e['reference']['deviation_pct_max']:+.1f} %"
@@ -148,13 +167,16 @@ def build_report(case: Case, campaign: Path, liggghts_version: str = "") -> dict
     for stage in ("repose", "spread"):
         if stage in summaries:
             summary = summaries[stage]
-            rows = [[str(k), _fmt(v) if not isinstance(v, dict | list) else json.dumps(v)[:120]]
-                    for k, v in summary.get("report_rows", {}).items()]
+            rows = [[str(k), _fmt_value(v)] for k, v in summary.get("report_rows", {}).items()]
+            extra = []
+            if summary.get("quick") or timeline.get("quick"):
+                extra.append("QUICK MODE: scaled down for a 2-core machine (fewer replicates); "
+                             "`cotcal reproduce --full` (REPRODUCE=full) runs the full protocol")
             sections.append({"title": f"{stage} test", "header": ["quantity", "value"],
                              "rows": rows,
                              "plots": [f"{stage}/{p}" for p in summary.get("plots", {}).values()],
                              "warnings": summary.get("warnings", []),
-                             "runs": json.dumps(summary.get("runs", {})), "extra": []})
+                             "runs": _runs_line(summary.get("runs", {})), "extra": extra})
     card = material_card(case, summaries, liggghts_version)
     write_json_atomic(campaign / "material-card.json", card)
 
