@@ -226,6 +226,15 @@ def run_sequential(out: Path, evaluate: Evaluator, settings: SequentialSettings)
                                 "sd": float(np.std(angles, ddof=1)) if len(angles) > 1 else math.nan}
                 verification["rel_error_pct"] = abs(verification["mean"] - settings.target) \
                     / settings.target * 100
+                if len(angles) > 1:
+                    from scipy.stats import t as student_t
+
+                    half = float(student_t.ppf(0.975, len(angles) - 1) * verification["sd"]
+                                 / math.sqrt(len(angles)))
+                    verification["ci95_deg"] = [verification["mean"] - half, verification["mean"] + half]
+                    # the criterion is the mean alone; whether n replicates can confirm it
+                    # at 95 % is reported beside it, not hidden
+                    verification["statistically_confirmed"] = half <= tol
                 if len(angles) and verification["rel_error_pct"] <= settings.tolerance_pct:
                     status = "verified"
                     break
@@ -254,12 +263,21 @@ def run_sequential(out: Path, evaluate: Evaluator, settings: SequentialSettings)
             "bounds": {f: list(settings.bounds[f]) for f in FACTORS},
         }
         noise = evidence.get("noise_sd_deg", math.nan)
+        if verification and math.isfinite(verification.get("sd", math.nan)):
+            noise = max(noise, verification["sd"])  # the GP under-estimates scatter on few runs
+        if status == "verified" and "ci95_deg" in verification and not verification["statistically_confirmed"]:
+            summary["warnings"] = [
+                f"verified by the mean of {len(verification['angles'])} replicates "
+                f"({verification['mean']:.2f}°), but their 95 % interval "
+                f"{verification['ci95_deg'][0]:.1f}–{verification['ci95_deg'][1]:.1f}° "
+                f"is wider than ±{tol:.2f}°: with a seed scatter of {noise:.1f}° this is provisional"]
         needed = math.ceil((1.96 * noise / tol) ** 2) if noise and math.isfinite(noise) else None
         summary["replicates_needed_for_tolerance"] = needed
         if status == "budget_exhausted" and needed is not None and needed > settings.max_runs:
             status = summary["status"] = "noise_limited"
             summary["message"] = (
-                f"the run-to-run scatter of the angle ({noise:.1f}° sd, GP noise term) is larger than the "
+                f"the run-to-run scatter of the angle ({noise:.1f}° sd: GP noise or verification replicates) "
+                f"is larger than the "
                 f"tolerance allows: confirming a mean within ±{tol:.2f}° at 95 % needs about {needed} "
                 f"replicates at one point, more than the budget of {settings.max_runs} runs. The proposed "
                 "solution and the consistent family stand as estimates; reduce the test's noise (larger "
@@ -355,5 +373,7 @@ def print_summary(summary: dict, echo) -> None:
     for name, (lo, hi) in fam["credible_range_5_95"].items():
         echo(f"    {name}: {lo:.4g} … {hi:.4g}")
     echo(f"  replicate noise (GP): {summary['evidence'].get('noise_sd_deg', float('nan')):.2f}°")
+    for warning in summary.get("warnings", []):
+        echo(f"  warning: {warning}")
     if summary.get("message"):
         echo(f"  {summary['message']}")
