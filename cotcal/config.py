@@ -245,6 +245,8 @@ class ReposeTest(_Strict):
     check_interval: PositiveFloat = Field(0.05, description="s between settle checks")
     max_time: PositiveFloat = Field(10.0, description="s of simulated time at most")
     n_views: Annotated[int, Field(ge=1)] = 4
+    audit_images: bool = Field(
+        True, description="write audit.png per run (~0.15 s of CPU each; false for big campaigns)")
     flank: tuple[Annotated[float, Field(ge=0, le=1)], Annotated[float, Field(ge=0, le=1)]] = (
         0.2, 0.8)
     target_angle_deg: Annotated[float, Field(gt=0, lt=90)] = 47.46

@@ -364,7 +364,7 @@ def make_point(case: Case, params: dict[str, float], *, phase: str, replicate: i
     all_labels.update(labels or {})
     options = {"n_particles": context["n_particles"], "outlet_z": test.outlet_height,
                "plate_half": [test.plate_size[0] / 2, test.plate_size[1] / 2],
-               "n_views": test.n_views, "flank": list(test.flank), "audit": audit,
+               "n_views": test.n_views, "flank": list(test.flank), "audit": audit and test.audit_images,
                "settle_speed": test.settle_speed, "hold_chunks": context["hold_chunks"],
                "max_overlap_ratio": test.max_overlap_ratio,
                "soft_overlap_ratio": test.soft_overlap_ratio}
