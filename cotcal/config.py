@@ -426,6 +426,10 @@ class CaseInfo(_Strict):
     source: str = ""
 
 
+# tests whose section names materials directly (single-pair tests name them per setup)
+_MATERIAL_ROLES = {"repose": ("material", "plate", "funnel_material"), "spread": ("stalk", "residue", "wall")}
+
+
 class Case(_Strict):
     """A whole case file: material system, pair properties and virtual tests."""
 
@@ -456,7 +460,22 @@ class Case(_Strict):
                             f"{test_name} setup {setup.name!r}: {role} {name!r} is not a material "
                             f"(known: {', '.join(self.materials)})"
                         )
+        for test_name, roles in _MATERIAL_ROLES.items():
+            test = getattr(self.tests, test_name)
+            for role in roles if test else ():
+                name = getattr(test, role)
+                if name not in self.materials:
+                    raise ValueError(f"tests.{test_name}.{role} = {name!r} is not a material "
+                                     f"(known: {', '.join(self.materials)})")
         return self
+
+    def section(self, test_name: str):
+        """The ``[tests.<test_name>]`` section, or a ConfigError saying it is missing."""
+        test = getattr(self.tests, test_name, None)
+        if test is None:
+            raise ConfigError(f"{case_path(self)}: the case has no [tests.{test_name}] section; "
+                              "add one (cases/cotton.toml has an example)")
+        return test
 
     def pair(self, a: str, b: str) -> PairProperties:
         """Contact properties of the unordered pair (a, b)."""

@@ -19,7 +19,6 @@ from cotcal import __version__, meshes, physics
 from cotcal.analysis.kinematics import impact_velocity_ratio, peak_overlap, rebound_height
 from cotcal.campaign import SweepSetup
 from cotcal.config import Case, DropSetup, DropTest
-from cotcal.errors import ConfigError
 from cotcal.parsers.columns import read_columns
 from cotcal.render import render_deck
 from cotcal.workspace import PointSpec
@@ -31,9 +30,7 @@ RESPONSES = ("rebound_height_mm",)
 
 
 def test_config(case: Case) -> DropTest:
-    if case.tests.drop is None:
-        raise ConfigError(f"{case.case.name}: the case has no [tests.drop] section")
-    return case.tests.drop
+    return case.section("drop")
 
 
 def timestep(case: Case, setup: DropSetup, fraction: float) -> float:

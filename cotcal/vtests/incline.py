@@ -32,7 +32,7 @@ from cotcal import __version__, meshes, physics
 from cotcal.analysis.incline import relative_displacement, slide_angle
 from cotcal.campaign import SweepSetup
 from cotcal.config import Case, InclineSetup, InclineTest
-from cotcal.errors import ConfigError, MeasurementError
+from cotcal.errors import MeasurementError
 from cotcal.parsers.columns import read_columns
 from cotcal.parsers.log import read_log
 from cotcal.render import render_deck
@@ -56,9 +56,7 @@ STEP_S_BASE, STEP_S_PER_SPHERE = 6e-6, 1.2e-7
 
 
 def test_config(case: Case) -> InclineTest:
-    if case.tests.incline is None:
-        raise ConfigError(f"{case.case.name}: the case has no [tests.incline] section")
-    return case.tests.incline
+    return case.section("incline")
 
 
 def raft_grid(setup: InclineSetup) -> np.ndarray:

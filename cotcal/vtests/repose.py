@@ -73,18 +73,7 @@ class SizeCount:
 
 # ----------------------------------------------------------------------------- configuration
 def test_config(case: Case) -> ReposeTest:
-    """The case's ``[tests.repose]`` section, with its material names checked."""
-    test = case.tests.repose
-    if test is None:
-        raise ConfigError(f"{case.case.name}: the case has no [tests.repose] section")
-    for role in ("material", "plate", "funnel_material"):
-        name = getattr(test, role)
-        if name not in case.materials:
-            raise ConfigError(
-                f"{case.case.name}: tests.repose.{role} = {name!r} is not a material "
-                f"(known: {', '.join(case.materials)})"
-            )
-    return test
+    return case.section("repose")
 
 
 def size_counts(case: Case, test: ReposeTest | None = None) -> list[SizeCount]:

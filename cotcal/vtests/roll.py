@@ -59,7 +59,7 @@ from cotcal.analysis.rolling import (
 )
 from cotcal.campaign import SweepSetup
 from cotcal.config import Case, RollSetup, RollTest
-from cotcal.errors import ConfigError, MeasurementError
+from cotcal.errors import MeasurementError
 from cotcal.parsers.columns import read_columns
 from cotcal.render import render_deck
 from cotcal.workspace import PointSpec
@@ -87,9 +87,7 @@ _SLIDING_RATIO = 0.97
 
 
 def test_config(case: Case) -> RollTest:
-    if case.tests.roll is None:
-        raise ConfigError(f"{case.case.name}: the case has no [tests.roll] section")
-    return case.tests.roll
+    return case.section("roll")
 
 
 def timestep(case: Case, setup: RollSetup, fraction: float) -> float:

@@ -83,15 +83,7 @@ BALANCE_INTERVAL_S = 0.1
 
 # ----------------------------------------------------------------------------- configuration
 def test_config(case: Case) -> SpreadTest:
-    test = case.tests.spread
-    if test is None:
-        raise ConfigError(f"{case.case.name}: the case has no [tests.spread] section")
-    for role in ("stalk", "residue", "wall"):
-        name = getattr(test, role)
-        if name not in case.materials:
-            raise ConfigError(f"{case.case.name}: tests.spread.{role} = {name!r} is not a "
-                              f"material (known: {', '.join(case.materials)})")
-    return test
+    return case.section("spread")
 
 
 def stalk_material(case: Case, test: SpreadTest) -> Material:

@@ -45,9 +45,9 @@ def test_bad_fractions_and_ranges_are_config_errors(case):
 
 
 def test_unknown_material_is_named(case):
-    bad = load_case(CASE, ["tests.repose.plate=glass"])
-    with pytest.raises(ConfigError, match="tests.repose.plate = 'glass'"):
-        repose.test_config(bad)
+    # found when the case is loaded, before anything is rendered
+    with pytest.raises(ConfigError, match="tests.repose.plate = 'glass' is not a material"):
+        load_case(CASE, ["tests.repose.plate=glass"])
 
 
 def test_missing_section_is_a_config_error():
