@@ -239,7 +239,7 @@ def status(out: Annotated[Path, typer.Argument(help="campaign directory")],
             counts["unfinished"] += 1
             continue
         result = read_json(result_path)
-        counts[result.get("status", "failed") if result.get("status") == "ok" else "failed"] += 1
+        counts["ok" if result.get("status") == "ok" else "failed"] += 1
         if result.get("status") != "ok":
             failed.append({"run_dir": str(run_dir), "reason": result.get("reason", "")})
     payload = {"out": str(out), **counts, "failed_points": failed}
