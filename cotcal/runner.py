@@ -96,15 +96,35 @@ def tail(text: str, lines: int = LOG_TAIL_LINES) -> str:
 
 
 def run_liggghts(run_dir: Path, settings: RunnerSettings) -> RunRecord:
-    """Run ``in.liggghts`` inside ``run_dir``; stdout/stderr go to ``stdout.txt``/``stderr.txt``."""
-    run_dir = Path(run_dir)
+    """Run ``in.liggghts`` inside ``run_dir``; stdout/stderr go to ``stdout.txt``/``stderr.txt``.
+
+    A start-up failure of MPI itself (not of the deck) is retried once: see
+    :data:`MPI_STARTUP_FAILURES`.
+    """
+    record = _run_once(Path(run_dir), settings)
+    if not record.completed and any(m in record.log_tail for m in MPI_STARTUP_FAILURES):
+        record = _run_once(Path(run_dir), settings)
+    return record
+
+
+#: Open MPI singleton start-up failures seen when two LIGGGHTS processes start at the same instant
+#: and race for the same session directory ("mkdir ... /tmp/ompi.<host>.0: File exists"). Each
+#: run gets its own TMPDIR to avoid the race; these markers catch what remains.
+MPI_STARTUP_FAILURES = ("ompi_rte_init failed", "Unable to start a daemon", "ORTE_ERROR_LOG")
+
+
+def _run_once(run_dir: Path, settings: RunnerSettings) -> RunRecord:
+    import tempfile
+
     argv = build_argv(settings)
     start = time.monotonic()
-    with open(run_dir / "stdout.txt", "wb") as out, open(run_dir / "stderr.txt", "wb") as err:
+    with open(run_dir / "stdout.txt", "wb") as out, open(run_dir / "stderr.txt", "wb") as err, \
+            tempfile.TemporaryDirectory(prefix="cotcal-mpi-") as session_tmp:
         try:
             proc = subprocess.Popen(
                 argv, cwd=run_dir, stdout=out, stderr=err, stdin=subprocess.DEVNULL,
                 start_new_session=True,  # Ctrl-C reaches cotcal only; cotcal stops the children
+                env={**os.environ, "TMPDIR": session_tmp},  # private Open MPI session directory
             )
         except OSError as exc:
             return RunRecord(None, 0.0, False, f"cannot start {argv[0]}: {exc.strerror}", "")

@@ -67,3 +67,29 @@ def test_missing_binary_is_found_before_running(tmp_path, monkeypatch):
     monkeypatch.setenv("COTCAL_LIGGGHTS", "/no/such/liggghts")
     with pytest.raises(MissingExecutable, match="COTCAL_LIGGGHTS"):
         resolve_executable()
+
+
+def test_mpi_startup_race_is_retried_once(tmp_path, fake_liggghts, monkeypatch):
+    record = _run(tmp_path, fake_liggghts, "mpiflaky", monkeypatch)
+    assert record.completed, record.reason
+    dead = _run(tmp_path, fake_liggghts, "mpidead", monkeypatch)
+    assert not dead.completed and "ompi_rte_init failed" in dead.log_tail
+
+
+def test_each_run_gets_a_private_tmpdir(tmp_path):
+    """Open MPI's session directory lives under TMPDIR: private per run, removed afterwards."""
+    import os
+    import sys
+
+    run_dir = tmp_path / "r"
+    run_dir.mkdir()
+    probe = tmp_path / "probe.py"
+    probe.write_text("import os; open('tmpdir.txt', 'w').write(os.environ['TMPDIR'])\n"
+                     "open('log.liggghts', 'w').write('COTCAL_RUN_COMPLETE\\n')\n")
+    exe = tmp_path / "probe"
+    exe.write_text(f"#!{sys.executable}\nimport runpy; runpy.run_path({str(probe)!r})\n")
+    exe.chmod(0o755)
+    record = run_liggghts(run_dir, RunnerSettings(executable=str(exe)))
+    assert record.completed, record.reason
+    private = (run_dir / "tmpdir.txt").read_text()
+    assert "cotcal-mpi-" in private and not os.path.exists(private)
