@@ -23,12 +23,14 @@ app = typer.Typer(
     name="cotcal",
     help=(
         "Calibrate DEM contact parameters of bulk materials with LIGGGHTS.\n\n"
-        "Typical session:\n\n"
-        "  cotcal doctor                          # is LIGGGHTS usable?\n\n"
-        "  cotcal plan cases/cotton.toml drop     # runs, steps, time step, wall-time estimate\n\n"
-        "  cotcal run drop cases/cotton.toml      # sweep, fit, invert, verify → results.csv, "
-        "summary.json, PNG\n\n"
-        "  cotcal fit rsm table.csv --response Y --factors A,B,C,D   # statistics on any CSV"
+        "\b\nTypical session:\n"
+        "  cotcal doctor                            is LIGGGHTS usable?\n"
+        "  cotcal plan cases/cotton.toml drop       runs, time step, wall time, disk\n"
+        "  cotcal run drop cases/cotton.toml        sweep, fit, invert, verify\n"
+        "  cotcal run incline cases/cotton.toml --use campaigns/cotton/drop\n"
+        "  cotcal calibrate repose cases/cotton.toml   cohesive workflow (paper 2.5)\n"
+        "  cotcal reproduce cases/cotton.toml       every stage, then report.html\n"
+        "  cotcal fit rsm table.csv --response Y --factors A,B,C,D   statistics on any CSV"
     ),
     no_args_is_help=True,
     rich_markup_mode=None,
@@ -98,7 +100,7 @@ def doctor(liggghts: LiggghtsOpt = None, json_out: JsonOpt = False) -> None:
 @app.command()
 @handle_errors
 def plan(case: CaseArg,
-         test: Annotated[str, typer.Argument(help="virtual test: drop")],
+         test: Annotated[str, typer.Argument(help="virtual test: drop | incline | roll | repose | spread")],
          set_: SetOpt = None, json_out: JsonOpt = False) -> None:
     """Show what `cotcal run TEST CASE` will cost: runs, atoms, time step, steps, wall time, disk.
 
@@ -121,11 +123,17 @@ def plan(case: CaseArg,
     from rich.console import Console
     from rich.table import Table
 
+    # one column per setup, one row per quantity: readable in an 80-column terminal
     table = Table(title=f"plan: {test} on {case}")
-    for column in rows[0]:
-        table.add_column(column.replace("_", " "))
+    table.add_column("quantity")
     for row in rows:
-        table.add_row(*[f"{v:.4g}" if isinstance(v, float) else str(v) for v in row.values()])
+        table.add_column(str(row.get("setup", "")), justify="right")
+    for key in rows[0]:
+        if key == "setup":
+            continue
+        table.add_row(key.replace("_", " "),
+                      *[f"{r.get(key):.4g}" if isinstance(r.get(key), float) else str(r.get(key))
+                        for r in rows])
     console = Console()
     console.print(table)
     console.print(f"{total_runs} runs, ≈ {total_cpu:.0f} CPU-s, ≈ {total_cpu / jobs:.0f} s wall "
@@ -135,7 +143,8 @@ def plan(case: CaseArg,
 @app.command()
 @handle_errors
 def run(
-    test: Annotated[str, typer.Argument(help="virtual test: drop | incline | roll")],
+    test: Annotated[str, typer.Argument(help="virtual test: drop | incline | roll | spread (repose: "
+                                             "use `cotcal calibrate repose`)")],
     case: CaseArg,
     out: Annotated[Path | None, typer.Option(help="campaign directory [default: campaigns/<case>/<test>]")] = None,
     jobs: Annotated[int | None, typer.Option(min=1, help="LIGGGHTS runs in parallel [default: cores]")] = None,

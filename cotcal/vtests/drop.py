@@ -128,6 +128,6 @@ def plan(case: Case) -> list[dict[str, Any]]:
             "resting_overlap_mm": physics.resting_overlap(radius, specimen, plate) * 1e3,
             "impact_overlap_mm": physics.impact_overlap(radius, speed, specimen, plate) * 1e3,
             "est_wall_s_per_run": 0.35 + math.ceil(test.duration / dt) * 6e-6,
-            "disk_mb_per_run": 0.05 + 40e-6 * min(20000, math.ceil(test.duration / dt)),
+            "disk_mb_per_run": 0.05 + 40e-6 * min(2000, math.ceil(test.duration / dt)),  # ≤ 2000 rows
         })
     return rows
