@@ -84,6 +84,7 @@ def run_sweep_campaign(
         by_id = {r["point_id"]: r for r in batch.results}
         all_results = list(batch.results)
         verify_specs: list[tuple[SweepSetup, PointSpec]] = []
+        fits = {}
         for setup in setups:
             entry: dict[str, Any] = {"pair": setup.pair, "factor": setup.factor,
                                      "response": setup.response, "measured": setup.measured,
@@ -106,6 +107,7 @@ def run_sweep_campaign(
                 entry["error"] = f"only {len(set(x))} distinct successful points; need 3"
                 continue
             fit = fit_polynomial(x, y, degree=2)
+            fits[setup.name] = fit
             entry["fit"] = {
                 "coefficients": {"1": fit.coefficients[0], setup.factor: fit.coefficients[1],
                                  f"{setup.factor}^2": fit.coefficients[2]},
@@ -135,7 +137,7 @@ def run_sweep_campaign(
                 verify_specs.append((setup, setup.make_point(round(inv.x, 6), "verify")))
         # The curves are known now: draw them while LIGGGHTS verifies (the star marks the
         # calibrated value at the measured response), so plotting adds no wall time.
-        plotter = _PlotThread(setups, summary, out_dir) if plots else None
+        plotter = _PlotThread(setups, summary, out_dir, fits) if plots else None
         if verify_specs:
             vbatch = run_points([s for _, s in verify_specs], out_dir, settings, executor=executor,
                                 progress=progress, description=f"{test} verify")
@@ -191,18 +193,18 @@ def _prewarm_imports(plots: bool) -> None:
 class _PlotThread:
     """Render the setup plots in a background thread; ``result()`` waits for the file names."""
 
-    def __init__(self, setups: list[SweepSetup], summary: dict, out_dir: Path):
+    def __init__(self, setups: list[SweepSetup], summary: dict, out_dir: Path, fits: dict):
         import threading
 
         self._paths: dict[str, str] = {}
         self._error: BaseException | None = None
-        self._thread = threading.Thread(target=self._run, args=(setups, summary, out_dir),
+        self._thread = threading.Thread(target=self._run, args=(setups, summary, out_dir, fits),
                                         name="cotcal-plots", daemon=True)
         self._thread.start()
 
-    def _run(self, setups, summary, out_dir) -> None:
+    def _run(self, setups, summary, out_dir, fits) -> None:
         try:
-            self._paths = _plot_setups(setups, summary, out_dir)
+            self._paths = _plot_setups(setups, summary, out_dir, fits)
         except BaseException as err:  # re-raised in the main thread
             self._error = err
 
@@ -213,8 +215,7 @@ class _PlotThread:
         return self._paths
 
 
-def _plot_setups(setups: list[SweepSetup], summary: dict, out_dir: Path) -> dict[str, str]:
-    from cotcal.stats.curve import fit_polynomial
+def _plot_setups(setups: list[SweepSetup], summary: dict, out_dir: Path, fits: dict) -> dict[str, str]:
     from cotcal.stats.plots import plot_curve
 
     paths = {}
@@ -224,7 +225,7 @@ def _plot_setups(setups: list[SweepSetup], summary: dict, out_dir: Path) -> dict
             continue
         x = [p[setup.factor] for p in entry["points"]]
         y = [p[setup.response] for p in entry["points"]]
-        fit = fit_polynomial(x, y, degree=2)
+        fit = fits[setup.name]
         path = out_dir / f"{setup.name}.png"
         solution = (entry["calibrated"], setup.measured) if "calibrated" in entry else None
         plot_curve(fit, x, y, target=setup.measured, solution=solution, path=path,
@@ -232,3 +233,22 @@ def _plot_setups(setups: list[SweepSetup], summary: dict, out_dir: Path) -> dict
                    title=f"{summary['test']}: {setup.name}")
         paths[setup.name] = path.name
     return paths
+
+
+def run_test_campaign(test: str, case, out_dir: Path, settings: RunnerSettings, executor, *,
+                      progress: bool = True, quick: bool = False, drop_failed: bool = False,
+                      retry_failed: bool = False, verify: bool = True, plots: bool = True) -> dict:
+    """The campaign of one virtual test: sweep tests here, the others through their own
+    ``run_campaign`` (spread, repose). Used by ``cotcal run`` and ``cotcal reproduce`` alike."""
+    from cotcal.config import case_hash, case_path
+    from cotcal.vtests import get_test
+
+    module = get_test(test)
+    if not hasattr(module, "sweep_setups"):
+        return module.run_campaign(case, out_dir, settings, executor=executor, progress=progress,
+                                   quick=quick)
+    context = {"case": case_path(case), "case_name": case.case.name, "case_hash": case_hash(case),
+               "liggghts": settings.executable, "out_dir": str(out_dir)}
+    return run_sweep_campaign(test, module.sweep_setups(case), out_dir, settings, executor=executor,
+                              progress=progress, drop_failed=drop_failed, retry_failed=retry_failed,
+                              verify=verify, plots=plots, context=context)

@@ -169,8 +169,8 @@ def run(
 
     Example: cotcal run drop cases/cotton.toml --jobs 2
     """
-    from cotcal.campaign import run_sweep_campaign
-    from cotcal.config import calibrated_overrides, case_hash, load_case, resolve_executable
+    from cotcal.campaign import run_test_campaign
+    from cotcal.config import calibrated_overrides, load_case, resolve_executable
     from cotcal.executors import make_executor
     from cotcal.runner import RunnerSettings
     from cotcal.vtests import get_test
@@ -181,10 +181,11 @@ def run(
     out_dir = out or Path("campaigns") / loaded.case.name / test
     settings = RunnerSettings(executable=exe, timeout_s=timeout or loaded.liggghts.timeout_s,
                               mpi_ranks=loaded.liggghts.mpi_ranks)
-    if not hasattr(module, "sweep_setups"):  # campaigns of their own shape (spread, ...)
-        summary = module.run_campaign(
-            loaded, out_dir, settings, progress=progress,
-            executor=make_executor(executor, jobs or os.cpu_count() or 1, scheduler))
+    summary = run_test_campaign(
+        test, loaded, out_dir, settings,
+        make_executor(executor, jobs or os.cpu_count() or 1, scheduler), progress=progress,
+        drop_failed=drop_failed, retry_failed=retry_failed, verify=verify, plots=plots)
+    if not hasattr(module, "sweep_setups"):  # campaigns of their own shape (spread, repose)
         if json_out or not hasattr(module, "print_summary"):
             emit_json(summary)
         else:
@@ -192,13 +193,6 @@ def run(
         if summary.get("runs", {}).get("failed") or summary.get("status") != "ok":
             raise typer.Exit(1)
         return
-    summary = run_sweep_campaign(
-        test, module.sweep_setups(loaded), out_dir, settings,
-        executor=make_executor(executor, jobs or os.cpu_count() or 1, scheduler), progress=progress,
-        drop_failed=drop_failed, retry_failed=retry_failed, verify=verify, plots=plots,
-        context={"case": str(case), "case_name": loaded.case.name, "case_hash": case_hash(loaded),
-                 "liggghts": exe, "out_dir": str(out_dir)},
-    )
     if json_out:
         emit_json(summary)
     else:

@@ -10,10 +10,9 @@ import time
 from pathlib import Path
 from typing import Any
 
-from cotcal.campaign import run_sweep_campaign
-from cotcal.config import calibrated_overrides, case_hash, case_path, load_case
+from cotcal.campaign import run_test_campaign
+from cotcal.config import calibrated_overrides, load_case
 from cotcal.runner import RunnerSettings
-from cotcal.vtests import get_test
 from cotcal.workspace import read_json, write_json_atomic
 
 STAGES = ("drop", "incline", "roll", "repose", "spread")
@@ -21,19 +20,6 @@ STAGES = ("drop", "incline", "roll", "repose", "spread")
 
 def _stage_present(case, stage: str) -> bool:
     return getattr(case.tests, stage, None) is not None
-
-
-def run_stage(stage: str, case, out_dir: Path, settings: RunnerSettings, executor, *,
-              progress: bool, quick: bool) -> dict:
-    """Run one stage's campaign; returns its summary (also in ``out_dir/summary.json``)."""
-    module = get_test(stage)
-    context = {"case": case_path(case), "case_name": case.case.name, "case_hash": case_hash(case),
-               "liggghts": settings.executable, "out_dir": str(out_dir)}
-    if hasattr(module, "sweep_setups"):
-        return run_sweep_campaign(stage, module.sweep_setups(case), out_dir, settings,
-                                  executor=executor, progress=progress, context=context)
-    return module.run_campaign(case, out_dir, settings, executor=executor, progress=progress,
-                               quick=quick)
 
 
 def reproduce(case_file: Path, out: Path, settings: RunnerSettings, executor, *,
@@ -52,8 +38,8 @@ def reproduce(case_file: Path, out: Path, settings: RunnerSettings, executor, *,
             timeline["stages"][stage] = {"status": f"skipped (no [tests.{stage}] in the case)"}
             continue
         start = time.monotonic()
-        summary = run_stage(stage, case, out / stage, settings, executor,
-                            progress=progress, quick=quick)
+        summary = run_test_campaign(stage, case, out / stage, settings, executor,
+                                    progress=progress, quick=quick)
         timeline["stages"][stage] = {"status": summary.get("status", "?"),
                                      "wall_s": round(time.monotonic() - start, 1),
                                      "runs": summary.get("runs", {})}
