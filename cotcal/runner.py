@@ -91,6 +91,26 @@ def build_argv(settings: RunnerSettings) -> list[str]:
     return prefix + argv
 
 
+#: Open MPI settings for a LIGGGHTS started without mpirun (a "singleton"). By default a singleton
+#: forks an ``orted`` daemon and probes every point-to-point layer (UCX first): 0.37 s before the
+#: deck's first line on this machine, 70 % of a repose run. ``ess_singleton_isolated`` skips the
+#: daemon (nothing to talk to) and ``pml ob1`` the probing: 0.04 s, identical results (measured:
+#: ``make bench``). Values already in the environment win, so a cluster's own setup is kept.
+SINGLETON_MPI_ENV = {"OMPI_MCA_ess_singleton_isolated": "1", "OMPI_MCA_pml": "ob1"}
+
+
+def launch_env(settings: RunnerSettings, session_tmp: str, base: dict[str, str] | None = None) -> dict[str, str]:
+    """Environment of one LIGGGHTS process: a private TMPDIR (Open MPI's session directory) and,
+    for single-rank runs, :data:`SINGLETON_MPI_ENV` unless the caller's environment sets those keys.
+    """
+    env = dict(os.environ if base is None else base)
+    env["TMPDIR"] = session_tmp
+    if settings.mpi_ranks == 1:
+        for key, value in SINGLETON_MPI_ENV.items():
+            env.setdefault(key, value)
+    return env
+
+
 def tail(text: str, lines: int = LOG_TAIL_LINES) -> str:
     return "\n".join(text.rstrip("\n").splitlines()[-lines:])
 
@@ -124,7 +144,7 @@ def _run_once(run_dir: Path, settings: RunnerSettings) -> RunRecord:
             proc = subprocess.Popen(
                 argv, cwd=run_dir, stdout=out, stderr=err, stdin=subprocess.DEVNULL,
                 start_new_session=True,  # Ctrl-C reaches cotcal only; cotcal stops the children
-                env={**os.environ, "TMPDIR": session_tmp},  # private Open MPI session directory
+                env=launch_env(settings, session_tmp),
             )
         except OSError as exc:
             return RunRecord(None, 0.0, False, f"cannot start {argv[0]}: {exc.strerror}", "")

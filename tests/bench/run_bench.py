@@ -15,6 +15,7 @@ Not part of `make test` (timings are not assertions). Prints a table and writes
 from __future__ import annotations
 
 import json
+import math
 import os
 import subprocess
 import sys
@@ -30,21 +31,29 @@ sys.path.insert(0, str(ROOT))
 
 from cotcal.config import load_case, resolve_executable  # noqa: E402
 from cotcal.pipeline import LocalExecutor, run_points  # noqa: E402
-from cotcal.runner import RunnerSettings  # noqa: E402
+from cotcal.runner import SINGLETON_MPI_ENV, RunnerSettings  # noqa: E402
 from cotcal.vtests import drop  # noqa: E402
 
 CASE = ROOT / "cases" / "cotton.toml"
 
 
-def bare_runs(deck_dirs: list[Path], exe: str, jobs: int) -> float:
-    """Wall time of running every deck with plain LIGGGHTS, `jobs` at a time (xargs -P)."""
+def bare_runs(deck_dirs: list[Path], exe: str, jobs: int, mpi_env: bool = True) -> float:
+    """Wall time of running every deck with plain LIGGGHTS, `jobs` at a time (xargs -P).
+
+    ``mpi_env``: with cotcal's Open MPI singleton settings (the fair baseline: the same process
+    cotcal starts); False gives what a user typing ``liggghts -in`` gets by default.
+    """
     for d in deck_dirs:
         for name in ("log.liggghts", "trajectory.txt", "final.dump"):
             (d / name).unlink(missing_ok=True)
     script = f'cd "$1" && exec {exe} -in in.liggghts -log log.liggghts > /dev/null 2>&1'
+    env = {**os.environ, **(SINGLETON_MPI_ENV if mpi_env else {})}
+    if not mpi_env:
+        for key in SINGLETON_MPI_ENV:
+            env.pop(key, None)
     start = time.perf_counter()
     subprocess.run(["xargs", "-P", str(jobs), "-I{}", "sh", "-c", script, "_", "{}"],
-                   input="\n".join(str(d) for d in deck_dirs), text=True, check=True)
+                   input="\n".join(str(d) for d in deck_dirs), text=True, check=True, env=env)
     return time.perf_counter() - start
 
 
@@ -106,8 +115,12 @@ def dump_throughput() -> dict:
 
 
 def calibration_strategies(exe: str) -> dict:
-    """LIGGGHTS runs and wall time of the repose calibration: sequential over 3 campaign seeds;
-    the paper strategy only with BENCH_PAPER=1 (≈ 15–20 min on 2 cores)."""
+    """LIGGGHTS runs and wall time to a verified angle within 2 % of the target: the sequential
+    strategy over 3 campaign seeds; the paper strategy only with BENCH_PAPER=1 (~8 min on 2 cores).
+
+    "Verified" means the verification's 95 % interval lies inside target ± 2 % (sequential), or
+    for the paper strategy its verification mean and interval are reported against the same band.
+    """
     out: dict = {}
     cotcal = str(ROOT / ".venv" / "bin" / "cotcal")
     runs = [("sequential", s, ["--strategy", "sequential", "--seed", str(s)]) for s in (0, 1, 2)]
@@ -125,12 +138,19 @@ def calibration_strategies(exe: str) -> dict:
                 out[f"{strategy}_{seed}"] = {"error": done.stderr[-300:]}
                 continue
             ver = summary.get("verification") or {}
+            mean = ver.get("mean", ver.get("mean_deg"))
+            total = summary.get("runs", {}).get("total")
+            if total is None:  # the paper strategy counts per stage
+                total = sum(v.get("total", 0) for v in summary.get("runs", {}).values() if isinstance(v, dict))
+            ci = ver.get("ci_deg") or [math.nan, math.nan]
+            target = summary.get("target_deg", 47.46)
             out[f"{strategy}_{seed}"] = {
-                "status": summary.get("status"), "runs": summary.get("runs", {}).get("total"),
-                "wall_s": round(wall, 1),
-                "verified_mean_deg": ver.get("mean", ver.get("mean_deg")),
-                "rel_error_pct": ver.get("rel_error_pct"),
-                "noise_sd_deg": summary.get("evidence", {}).get("noise_sd_deg"),
+                "status": summary.get("status"), "runs": total, "wall_s": round(wall, 1),
+                "verify_runs": ver.get("n", ver.get("n_ok")), "verified_mean_deg": mean,
+                "ci95_deg": ci, "rel_error_pct": ver.get("rel_error_pct"),
+                "ci_inside_2pct": bool(target * 0.98 <= ci[0] and ci[1] <= target * 1.02),
+                "noise_sd_deg": (summary.get("evidence") or {}).get("noise_sd_deg")
+                or (summary.get("noise_floor") or {}).get("sd_deg"),
             }
     return out
 
@@ -146,6 +166,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         one = write_decks(specs[:1], Path(tmp) / "one")
         report["one_run_bare_s"] = round(best_of(3, lambda: bare_runs(one, exe, 1)), 3)
+        report["one_run_bare_default_mpi_s"] = round(best_of(3, lambda: bare_runs(one, exe, 1, False)), 3)
     report["one_run_cotcal_s"] = round(best_of(3, lambda: pipeline_time(specs[:1], exe, 1)), 3)
     report["one_run_ratio"] = round(report["one_run_cotcal_s"] / report["one_run_bare_s"], 3)
 
@@ -187,8 +208,9 @@ def main() -> None:
     rspecs = [repose.make_point(case, params, phase="bench", replicate=r) for r in range(6)]
     with tempfile.TemporaryDirectory() as tmp:
         dirs = write_decks(rspecs, Path(tmp))
-        report["repose6_bare_jobs2_s"] = round(bare_runs(dirs, exe, 2), 3)
-    report["repose6_cotcal_jobs2_s"] = round(pipeline_time(rspecs, exe, 2), 3)
+        report["repose6_bare_jobs2_s"] = round(best_of(3, lambda: bare_runs(dirs, exe, 2)), 3)
+        report["repose6_bare_default_mpi_jobs2_s"] = round(best_of(3, lambda: bare_runs(dirs, exe, 2, False)), 3)
+    report["repose6_cotcal_jobs2_s"] = round(best_of(3, lambda: pipeline_time(rspecs, exe, 2)), 3)
     report["repose6_ratio_jobs2"] = round(report["repose6_cotcal_jobs2_s"] / report["repose6_bare_jobs2_s"], 3)
     report["dump"] = dump_throughput()
     report["calibration"] = calibration_strategies(exe)
