@@ -654,3 +654,77 @@ def plot_repose_audit(
     path = Path(path)
     fig.savefig(path, dpi=90)
     return path
+
+
+def draw_repose_audit(
+    result: ReposeResult, path: str | os.PathLike, *, title: str | None = None,
+    panel_px: tuple[int, int] = (420, 240),
+) -> Path:
+    """The audit PNG of a simulated heap drawn straight into pixels (Pillow), not with matplotlib.
+
+    The same content as :func:`plot_repose_audit` (particle discs grey, boundary blue, fitted
+    points orange, flank lines red, apex dotted, base and height band) without axes: 5 ms instead
+    of 0.25 s, which matters when every run of a calibration writes one (a repose run itself
+    takes 0.2 s). Photo results, which carry an image instead of discs, use :func:`plot_repose_audit`.
+    """
+    from PIL import Image, ImageDraw, ImageFont
+
+    profiles = result.profiles
+    if not profiles or any(p.discs is None for p in profiles):
+        return plot_repose_audit(result, path, title=title)
+    font = ImageFont.load_default(size=13)
+    width, height = panel_px
+    ncols = min(len(profiles), 2)
+    nrows = math.ceil(len(profiles) / ncols)
+    header, label = 26, 20
+    canvas = Image.new("RGB", (width * ncols, header + (height + label) * nrows), "white")
+    draw = ImageDraw.Draw(canvas)
+    draw.text((8, 6), title or f"angle of repose {result.angle_deg:.2f} deg (left {result.left_deg:.2f},"
+              f" right {result.right_deg:.2f})", fill="black", font=font)
+    for k, (prof, view) in enumerate(zip(profiles, result.per_view, strict=False)):
+        x0 = (k % ncols) * width
+        y0 = header + (k // ncols) * (height + label)
+        name = f"azimuth {prof.azimuth_deg:g} deg"
+        draw.text((x0 + 8, y0 + 2), f"{name}: left {view['left_deg']:.1f}, right {view['right_deg']:.1f} deg",
+                  fill="black", font=font)
+        u_lo = float(np.min(prof.discs[:, 0] - prof.discs[:, 2]))
+        u_hi = float(np.max(prof.discs[:, 0] + prof.discs[:, 2]))
+        z_lo = prof.base - 0.05 * (prof.apex_top - prof.base)
+        z_hi = prof.apex_top + 0.1 * (prof.apex_top - prof.base)
+        # one scale for both axes (angles must look like angles), panel-centred
+        scale = 0.94 * min(width / max(u_hi - u_lo, 1e-9), (height - 4) / max(z_hi - z_lo, 1e-9))
+        cu = x0 + width / 2 - scale * (u_lo + u_hi) / 2
+        cz = y0 + label + height / 2 + scale * (z_lo + z_hi) / 2
+
+        def px(u, z, cu=cu, cz=cz, scale=scale):
+            return cu + scale * np.asarray(u), cz - scale * np.asarray(z)
+
+        for u, z, r in prof.discs:
+            pu, pz = px(u, z)
+            draw.ellipse((pu - scale * r, pz - scale * r, pu + scale * r, pz + scale * r), fill=(190, 190, 190))
+        for h, colour in ((prof.base, (0, 0, 0)), *((b, (110, 110, 110)) for b in prof.band)):
+            _, ph = px(0.0, h)
+            for start in range(x0, x0 + width, 12 if colour != (0, 0, 0) else width):
+                draw.line((start, ph, min(start + (7 if colour != (0, 0, 0) else width), x0 + width), ph),
+                          fill=colour)
+        pa, _ = px(prof.apex_u, 0.0)
+        for start in range(int(y0 + label), int(y0 + label + height), 6):
+            draw.line((pa, start, pa, start + 2), fill=(0, 0, 0))
+        finite = np.isfinite(prof.top)
+        pu, pz = px(prof.u[finite], prof.top[finite])
+        draw.line(list(zip(pu.tolist(), pz.tolist(), strict=True)), fill=(31, 119, 180), width=1)
+        for mask, fit in ((prof.left_mask, prof.left_fit), (prof.right_mask, prof.right_fit)):
+            if not mask.any():
+                continue
+            mu, mz = px(prof.u[mask], prof.top[mask])
+            for a, b in zip(mu.tolist(), mz.tolist(), strict=True):
+                draw.rectangle((a - 1, b - 1, a + 1, b + 1), fill=(255, 127, 14))
+            if fit is not None:
+                uu = prof.u[mask]
+                pad = 0.25 * (uu.max() - uu.min())
+                span = np.array([uu.min() - pad, uu.max() + pad])
+                lu, lz = px(span, fit[0] * span + fit[1])
+                draw.line((lu[0], lz[0], lu[1], lz[1]), fill=(214, 39, 40), width=2)
+    path = Path(path)
+    canvas.save(path, optimize=False)
+    return path

@@ -40,6 +40,7 @@ from cotcal import __version__, cohesion, meshes, physics
 from cotcal.config import Case, ReposeTest
 from cotcal.errors import ConfigError, MeasurementError, ParseError
 from cotcal.render import render_deck
+from cotcal.seeds import primes_from
 from cotcal.workspace import PointSpec
 
 NAME = "repose"
@@ -167,30 +168,6 @@ def gamma_equivalents(case: Case, k: float, test: ReposeTest | None = None) -> d
 
 
 # ----------------------------------------------------------------------------- the deck
-def _primes_below(limit: int) -> np.ndarray:
-    """All primes < ``limit`` (sieve of Eratosthenes)."""
-    sieve = np.ones(limit, dtype=bool)
-    sieve[:2] = False
-    for p in range(2, math.isqrt(limit - 1) + 1):
-        if sieve[p]:
-            sieve[p * p::p] = False
-    return np.flatnonzero(sieve)
-
-
-def primes_from(start: int, count: int) -> list[int]:
-    """The first ``count`` primes >= ``start``."""
-    start = max(start, 2)
-    # prime gaps near n average ln n: a sieve to start + 2·count·ln(...) + slack always suffices
-    # here; it is grown if not
-    limit = start + int(2 * count * math.log(start + count + 10)) + 100
-    while True:
-        primes = _primes_below(limit)
-        chosen = primes[primes >= start][:count]
-        if len(chosen) == count:
-            return [int(p) for p in chosen]
-        limit *= 2
-
-
 def seeds_for(replicate: int, n_classes: int, n_particles: int) -> list[int]:
     """Distinct primes > 10000 for one replicate: 2 per size class + 1 per insertion fix.
 
@@ -200,7 +177,7 @@ def seeds_for(replicate: int, n_classes: int, n_particles: int) -> list[int]:
     if replicate < 0:
         raise ConfigError(f"replicate must be >= 0, found {replicate}")
     slots = 2 * n_classes + n_particles
-    return primes_from(FIRST_PRIME, (replicate + 1) * slots)[replicate * slots:]
+    return primes_from(FIRST_PRIME, slots, skip=replicate * slots)
 
 
 def timestep(case: Case, test: ReposeTest) -> float:
@@ -432,7 +409,7 @@ def heap_cluster(x, y, z, r, tolerance: float = 0.1) -> np.ndarray:
 
 def measure(run_dir: Path, options: dict) -> tuple[dict[str, float], list[str]]:
     """Responses of one finished repose run (see the module docstring)."""
-    from cotcal.analysis.heap import plot_repose_audit, repose_angle
+    from cotcal.analysis.heap import draw_repose_audit, repose_angle
     from cotcal.parsers.dump import read_last_frame, require_columns
     from cotcal.parsers.log import parse_log
 
@@ -541,7 +518,7 @@ def measure(run_dir: Path, options: dict) -> tuple[dict[str, float], list[str]]:
         title = (f"no pile (single layer): angle recorded as 0°, outline silhouette "
                  f"{silhouette:.1f}°; heap {int(heap.sum())}, scattered {int((~heap).sum())}")
     if options.get("audit", True) and result is not None:
-        plot_repose_audit(result, run_dir / "audit.png", title=title)
+        draw_repose_audit(result, run_dir / "audit.png", title=title)
     return responses, warnings
 
 
@@ -572,9 +549,10 @@ def plan(case: Case) -> list[dict[str, Any]]:
             # pair contact at the largest k of the range, largest sphere (δ = 2·R·ratio)
             "resting_overlap_mm": 2 * r_max * rest * 1e3,
             "impact_overlap_mm": impact * 1e3,
-            # measured (12 spheres, 2 cores busy): 0.55–0.72 s per LIGGGHTS run (0.35 s of it
-            # start-up; most heaps settle in 1.5–3 s of the max_time) + ~0.3 s for the audit PNG
-            "est_wall_s_per_run": 0.45 + 0.4 * atoms * steps * 1e-6 + 0.3,
+            # measured (12 spheres, 2 cores busy): a run to max_time costs 0.06 s (start-up with
+            # the singleton MPI settings) + ~1.2 µs per atom-step; most heaps settle in a third
+            # of max_time; parse, measure and audit PNG ~0.03 s. Campaign mean: 0.17–0.25 s.
+            "est_wall_s_per_run": 0.09 + 1.2e-6 * atoms * steps / 3,
             "disk_mb_per_run": 0.26,
         })
     return rows
@@ -582,11 +560,19 @@ def plan(case: Case) -> list[dict[str, Any]]:
 
 def run_campaign(case: Case, out_dir: Path, settings, *, executor, progress: bool = True,
                  quick: bool = False) -> dict:
-    """The whole calibration (all stages) in ``out_dir``; used by ``cotcal reproduce``."""
+    """The whole calibration (all stages) in ``out_dir``; used by ``cotcal reproduce``.
+
+    ``quick``: :data:`QUICK_REPLICATES` per design point instead of the case's; the verification
+    is still sized by the noise floor, so the quick result is a verified one, only less precise.
+    """
     from cotcal.calibrate_repose import run_calibration
 
     return run_calibration(case, Path(out_dir), settings, executor=executor, stage="all",
-                           progress=progress, replicates=2 if quick else None)
+                           progress=progress, replicates=QUICK_REPLICATES if quick else None)
+
+
+#: Replicates per design point of ``cotcal reproduce --quick`` (~350 design runs, ~1 min).
+QUICK_REPLICATES = 6
 
 
 def _f(value, fmt: str = ".2f") -> str:

@@ -55,7 +55,8 @@ from cotcal.config import Case, Material, SpreadCondition, SpreadTest, case_hash
 from cotcal.errors import ConfigError, MeasurementError
 from cotcal.render import render_deck
 from cotcal.runner import RunnerSettings
-from cotcal.vtests.spread_mixture import Mixture, build_mixture, multisphere_file_text, primes_from
+from cotcal.seeds import primes_from
+from cotcal.vtests.spread_mixture import Mixture, build_mixture, multisphere_file_text
 from cotcal.workspace import PointSpec
 
 NAME = "spread"

@@ -233,12 +233,3 @@ def build_mixture(test: SpreadTest, stalk: Material, residue: Material) -> Mixtu
                    tuple(residue_targets))
 
 
-def primes_from(start: int, count: int) -> list[int]:
-    """``count`` consecutive primes ≥ ``start`` (LIGGGHTS wants distinct primes > 10000)."""
-    out: list[int] = []
-    n = max(start, 10007)
-    while len(out) < count:
-        if n % 2 and all(n % p for p in range(3, int(math.isqrt(n)) + 1, 2)):
-            out.append(n)
-        n += 1
-    return out

@@ -9,6 +9,7 @@ import pytest
 
 from cotcal.analysis.heap import (
     MIN_FLANK_POINTS,
+    draw_repose_audit,
     plot_repose_audit,
     repose_angle,
     synthetic_heap,
@@ -163,3 +164,20 @@ def test_audit_plot(tmp_path):
     res = repose_angle(*synthetic_heap(40.0, height=0.04, radius=R), n_views=3)
     out = plot_repose_audit(res, tmp_path / "audit.png")
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_fast_audit_draws_every_view_and_the_red_flank_lines(tmp_path):
+    from PIL import Image
+
+    res = repose_angle(*synthetic_heap(40.0, height=0.04, radius=R), n_views=3)
+    out = draw_repose_audit(res, tmp_path / "audit.png", title="t", panel_px=(300, 200))
+    image = np.asarray(Image.open(out).convert("RGB")).astype(int)
+    assert image.shape[1] == 2 * 300 and image.shape[0] > 2 * 200  # 3 views on a 2-column grid
+    red = (image[..., 0] > 180) & (image[..., 1] < 80) & (image[..., 2] < 80)
+    grey = (image == 190).all(axis=-1)
+    # each panel has its discs and both fitted flank lines (the 4th panel slot stays blank)
+    for k in range(3):
+        rows = slice(26 + (k // 2) * 220, 26 + (k // 2 + 1) * 220)
+        cols = slice((k % 2) * 300, (k % 2 + 1) * 300)
+        assert red[rows, cols].sum() > 50 and grey[rows, cols].sum() > 1000
+    assert red[26 + 220:, 300:].sum() == 0

@@ -10,11 +10,11 @@ import pytest
 
 from cotcal.config import load_case
 from cotcal.errors import ConfigError
+from cotcal.seeds import primes_from
 from cotcal.vtests import spread
 from cotcal.vtests.spread_mixture import (
     build_mixture,
     multisphere_file_text,
-    primes_from,
     sphere_chain,
     stalk_spheres,
 )
