@@ -62,7 +62,7 @@ PAIR_PROPS = {"restitution": "restitution", "rolling_friction": "rolling_frictio
 #: A screened k is past the physical range when more runs than this failed (sinking, blow-up).
 MAX_FAIL_FRACTION = 0.2
 #: Seed-index offset of verification runs (fresh seeds, independent of the design runs).
-VERIFY_SEED_OFFSET = 1000
+VERIFY_SEED_OFFSET = 20_000
 
 #: ``evaluate(stage, rows) -> rows with responses`` — LIGGGHTS in production, a polynomial in tests.
 Evaluator = Callable[[str, list[dict]], list[dict]]
@@ -134,11 +134,21 @@ def settings_hash(case: Case, replicates: int, verify_replicates: int) -> str:
 
 def _rows(stage: str, designs: list[dict], replicates: int, seed_offset: int = 0,
           distinct_seeds_by: str | None = None) -> list[dict]:
-    """One row per (design point, replicate); identical settings get distinct seed indices."""
+    """One row per (design point, replicate).
+
+    ``distinct_seeds_by``: None — every design point uses the same seeds (common random numbers,
+    for comparisons along the screening series and the ascent path); ``"settings"`` — identical
+    settings get distinct seeds; ``"point"`` — every design point gets its own seeds (the
+    Box–Behnken design: the fitted surface must estimate the *level* of the angle, and a shared
+    seed set would shift the whole surface by that set's luck; see :func:`shared_seed_effect`).
+    """
     rows, used = [], {}
-    for design in designs:
+    for index, design in enumerate(designs):
         key = tuple(round(design[f], 12) for f in FACTORS)
-        block = used.get(key, 0) if distinct_seeds_by else 0
+        if distinct_seeds_by == "point":
+            block = index
+        else:
+            block = used.get(key, 0) if distinct_seeds_by else 0
         used[key] = block + 1
         for r in range(replicates):
             rows.append({"stage": stage, **design,
@@ -217,6 +227,14 @@ def _read_summary(ctx: Context, stage: str, needed_by: str, expected_hash: str) 
 
 def relative_error_pct(value: float, target: float) -> float:
     return abs(value - target) / target * 100.0
+
+
+def verify_precision_pct(test) -> float:
+    """Half-width (% of the target) the verification's confidence interval is sized for: by
+    default half the tolerance, so that a correct solution is not failed by the verification's
+    own scatter (a mean of n runs with a ±tolerance interval lands outside ±tolerance 5 % of the
+    time even at the exact solution; with ±tolerance/2, almost never)."""
+    return test.verify_precision_pct or test.tolerance_pct / 2
 
 
 def replicates_needed(sd: float, half_width: float, confidence: float) -> int | None:
@@ -487,6 +505,36 @@ def plot_bbd(ctx: Context, points: pd.DataFrame) -> str:
     return "bbd/bbd.png"
 
 
+def shared_seed_effect(runs: pd.DataFrame, by: str) -> dict:
+    """How much of the seed-to-seed scatter a seed carries from one setting to the next.
+
+    ``runs``: a stage run with common seeds (every ``by`` group — e.g. ascent step — uses the same
+    replicate numbers). A two-way layout (setting × seed, one run per cell, complete cells only)
+    gives the seed's own variance σ²_seed = (MS_seed − MS_error) / n_settings; the intraclass
+    correlation σ²_seed / (σ²_seed + σ²_error) is the share of a single run's variance that belongs
+    to the seed whatever the parameters. With common seeds a whole fitted surface moves by
+    ``sqrt(icc) · sd / sqrt(replicates)`` — the reason the Box–Behnken runs use their own seeds.
+    """
+    ok = runs[runs["status"] == "ok"].copy()
+    ok["angle"] = pd.to_numeric(ok[RESPONSE], errors="coerce")
+    table = ok.pivot_table(index=by, columns="replicate", values="angle", aggfunc="first")
+    table = table.dropna(axis=1, thresh=max(2, int(0.8 * len(table)))).dropna(axis=0)
+    n_set, n_seed = table.shape
+    if n_set < 3 or n_seed < 3:
+        return {"icc": math.nan, "n_groups": int(n_set), "n_seeds": int(n_seed)}
+    y = table.to_numpy(float)
+    grand = y.mean()
+    seed_means, set_means = y.mean(axis=0), y.mean(axis=1)
+    ms_seed = n_set * float(np.sum((seed_means - grand) ** 2)) / (n_seed - 1)
+    resid = y - set_means[:, None] - seed_means[None, :] + grand
+    ms_error = float(np.sum(resid ** 2)) / ((n_set - 1) * (n_seed - 1))
+    var_seed = max((ms_seed - ms_error) / n_set, 0.0)
+    total = var_seed + ms_error
+    return {"icc": var_seed / total if total > 0 else math.nan, "n_groups": int(n_set),
+            "n_seeds": int(n_seed), "seed_sd_deg": math.sqrt(var_seed),
+            "residual_sd_deg": math.sqrt(ms_error)}
+
+
 def noise_floor(runs: pd.DataFrame, ctx: Context) -> dict:
     """Seed-to-seed spread of single runs at the design centre, and replicates it calls for."""
     centre = runs[(runs["kind"] == "centre") & (runs["status"] == "ok")]
@@ -495,7 +543,9 @@ def noise_floor(runs: pd.DataFrame, ctx: Context) -> dict:
     conf = ctx.test.confidence
     half_widths = {f"{ctx.test.precision_deg:g}deg": ctx.test.precision_deg,
                    f"{ctx.test.tolerance_pct:g}pct_of_target":
-                       ctx.test.tolerance_pct / 100 * ctx.target}
+                       ctx.test.tolerance_pct / 100 * ctx.target,
+                   f"{verify_precision_pct(ctx.test):g}pct_of_target":
+                       verify_precision_pct(ctx.test) / 100 * ctx.target}
     return {
         "n_runs": int(angles.size), "mean_deg": float(angles.mean()) if angles.size else math.nan,
         "sd_deg": sd, "replicates_per_point": ctx.replicates,
@@ -513,9 +563,14 @@ def stage_bbd(ctx: Context, shash: str) -> dict:
     if note:
         ctx.warnings.append(note)
     designs, _ = bbd_designs(ctx, levels)
-    rows = _rows("bbd", designs, ctx.replicates, distinct_seeds_by="settings")
+    rows = _rows("bbd", designs, ctx.replicates, distinct_seeds_by="point")
     runs, points = _write_tables(ctx, "bbd", ctx.evaluate("bbd", rows), ["kind"])
     noise = noise_floor(runs, ctx)
+    # measured where it matters: the ascent steps the design spans (common seeds there)
+    ascent_runs = pd.read_csv(ctx.out / "ascent" / "runs.csv")
+    near = ascent_runs[ascent_runs["step"].between(centre - 1, centre + 1)]
+    noise["shared_seed_effect"] = {**shared_seed_effect(near, "step"),
+                                   "steps": [centre - 1, centre, centre + 1]}
     summary = {"stage": "bbd", "settings_hash": shash, "centre_step": centre,
                "levels": {f: {"-1": lo, "+1": hi} for f, (lo, hi) in levels.items()},
                "noise_floor": noise, "runs": _run_counts(runs), "failures": _failures(runs),
@@ -668,12 +723,12 @@ def stage_verify(ctx: Context, shash: str) -> dict:
     n_verify, sized_by = ctx.verify_replicates, "case"
     if ctx.test.verify_from_noise:
         bbd = _read_summary(ctx, "bbd", "verify", shash)
-        needed = bbd["noise_floor"]["replicates_needed"].get(
-            f"{ctx.test.tolerance_pct:g}pct_of_target")
+        precision = verify_precision_pct(ctx.test)
+        needed = bbd["noise_floor"]["replicates_needed"].get(f"{precision:g}pct_of_target")
         if needed and needed > n_verify:
             n_verify = min(needed, ctx.test.max_verify_replicates)
             sized_by = (f"noise floor: {needed} runs for a {ctx.test.confidence:.0%} interval of "
-                        f"±{ctx.test.tolerance_pct:g} % (cap {ctx.test.max_verify_replicates})")
+                        f"±{precision:g} % (cap {ctx.test.max_verify_replicates})")
     rows = _rows("verify", [{"point": 1, **params}], n_verify, seed_offset=VERIFY_SEED_OFFSET)
     runs, points = _write_tables(ctx, "verify", ctx.evaluate("verify", rows), [])
     ok = runs[runs["status"] == "ok"]
@@ -692,6 +747,10 @@ def stage_verify(ctx: Context, shash: str) -> dict:
         "within_tolerance": bool(math.isfinite(mean) and relative_error_pct(mean, ctx.target)
                                  <= ctx.test.tolerance_pct),
         "target_in_ci": bool(all(math.isfinite(c) for c in ci) and ci[0] <= ctx.target <= ci[1]),
+        # the stronger reading: the whole interval inside target ± tolerance (confirmed)
+        "ci_inside_tolerance": bool(all(math.isfinite(c) for c in ci) and abs(ci[0] - ctx.target)
+                                    <= ctx.test.tolerance_pct / 100 * ctx.target
+                                    and abs(ci[1] - ctx.target) <= ctx.test.tolerance_pct / 100 * ctx.target),
         "runs": _run_counts(runs), "failures": _failures(runs),
         "plots": {"verify": plot_verify(ctx, angles, ci)},
     }
@@ -836,12 +895,16 @@ def campaign_summary(ctx: Context, summaries: dict[str, dict], card: dict, shash
         "steepest ascent: kept step": summaries.get("ascent", {}).get("best_step"),
         "steepest ascent: max mean [°]": summaries.get("ascent", {}).get("max_mean_deg"),
         "noise floor: sd of single runs at the centre [°]": noise.get("sd_deg"),
+        "noise floor: share carried by the seed across settings (ICC)":
+            (noise.get("shared_seed_effect") or {}).get("icc"),
         "replicates needed": noise.get("replicates_needed"),
         "RSM R²": fit.get("r2"), "RSM model p": fit.get("model_p"),
         "reachable in box [°]": fit.get("evidence", {}).get(
             "reachable_in_box_deg"),
         "verification mean [°]": verify.get("mean_deg"),
         "verification rel. error [%]": verify.get("rel_error_pct"),
+        "verification CI [°]": verify.get("ci_deg"),
+        "verification runs": verify.get("n_ok"),
     }
     plots = {}
     for s in summaries.values():
@@ -864,7 +927,8 @@ def campaign_summary(ctx: Context, summaries: dict[str, dict], card: dict, shash
             "significant_terms", "evidence", "solution", "best_reachable", "message")},
         "verification": {k: verify.get(k) for k in (
             "params", "mean_deg", "sd_deg", "ci_deg", "rel_error_pct", "tolerance_pct",
-            "within_tolerance", "target_in_ci", "best_reachable_only", "n_ok", "sized_by")}
+            "within_tolerance", "target_in_ci", "ci_inside_tolerance", "best_reachable_only", "n_ok",
+            "sized_by")}
         if verify else None,
         "calibrated": calibrated, "material_card": "material-card.json",
         "runs": runs, "campaign_wall_s": round(wall_s, 1),

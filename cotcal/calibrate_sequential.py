@@ -1,19 +1,27 @@
 """Sequential, surrogate-based calibration of the repose factors (``--strategy sequential``).
 
-The paper's protocol costs ~470 LIGGGHTS runs. Here:
+The paper's protocol spends most of its runs on a fixed design. Here the runs go where the
+answer is, and the replicate scatter (sd ~11° for the 12-sphere heap) is modelled, not ignored:
 
-1. a space-filling start (scaled Latin hypercube over the case's factor box, ``n_initial`` runs);
-2. a Gaussian-process surrogate (scikit-learn; Matérn-5/2 with one length scale per factor plus a
-   white-noise term, because replicate angles scatter by several degrees) proposes a batch of
-   ``batch_size`` points, chosen by the lower confidence bound on the distance to the target,
-   ``|μ(x) − T| − κ σ(x)``, with "kriging believer" fantasies so a batch does not collapse on one
-   point; the batch runs in parallel;
-3. once the surrogate's prediction at the proposed solution is within the tolerance, a
-   verification batch (``verify_replicates`` fresh seeds) runs there; the campaign ends when the
-   replicate mean is within the tolerance, else those runs join the data and the loop goes on;
-4. if even the optimistic bound max μ + 2σ over the whole box stays below the target (or min μ − 2σ
+1. a space-filling start: a scaled Latin hypercube of ``n_initial`` points over the case's factor
+   box, each with ``replicates`` insertion seeds (the replicates measure the scatter);
+2. a Gaussian-process surrogate (scikit-learn; Matérn-5/2 with one length scale per factor) on the
+   *point means*, each with its own noise variance σ²/n (σ² pooled over the replicated points:
+   "stochastic kriging"), so a point verified by 500 runs weighs as it should; a small white term
+   absorbs what the smooth surface cannot follow. Batches of ``batch_size`` points minimise the
+   lower confidence bound on the distance to the target, ``|μ(x) − T| − κ σ(x)``, with "kriging
+   believer" fantasies so a batch does not collapse on one point; batches run in parallel;
+3. when the surrogate puts a point within half the tolerance of the target and is sure of it to
+   within the tolerance (or the exploration budget is spent), a *sequential verification* runs
+   there in chunks of ``verify_chunk`` fresh seeds and stops as soon as the confidence interval of
+   the mean lies inside target ± tolerance (confirmed) or outside target ± tolerance/2 (rejected:
+   confirming a point that far off would cost 4× the runs; those runs join the data as one
+   precise point and the loop goes on);
+4. if even the optimistic bound max μ + 2σ over the box stays below the target (or min μ − 2σ
    above it), the target is declared unreachable with that evidence — parameters are never pushed
-   past the case's physical box.
+   past the case's physical box. If the budget left cannot confirm any mean at the measured
+   scatter (``replicates_needed`` > runs left), the campaign stops as ``noise_limited`` and says
+   how many runs it would take.
 
 Reported: the proposed solution, the family of parameter sets the surrogate predicts within the
 tolerance (a manifold, not a point) and a credible range per factor (5–95 % of that family).
@@ -36,7 +44,7 @@ from cotcal.workspace import CampaignLock, write_json_atomic
 FACTORS = ("restitution", "rolling_friction", "static_friction", "cohesion_energy_density")
 RESPONSE = "repose_angle_deg"
 #: Seed indices of sequential runs start here (fresh seeds, apart from the paper strategy's).
-SEED_OFFSET = 5000
+SEED_OFFSET = 30_000
 
 Evaluator = Callable[[str, list[dict]], list[dict]]
 
@@ -46,19 +54,63 @@ class SequentialSettings:
     target: float
     bounds: dict[str, tuple[float, float]]
     tolerance_pct: float = 2.0
-    n_initial: int = 10
+    n_initial: int = 8
+    replicates: int = 8
     batch_size: int = 2
-    verify_replicates: int = 4
-    max_runs: int = 40
+    verify_chunk: int = 40
+    max_verify: int = 2000
+    max_runs: int = 3000
+    explore_runs: int | None = None
+    confidence: float = 0.95
     kappa: float = 1.0
     seed: int = 0
     n_candidates: int = 4096
 
+    @property
+    def tolerance_deg(self) -> float:
+        return self.tolerance_pct / 100 * self.target
+
+    @property
+    def exploration_budget(self) -> int:
+        """Runs after which verification starts at the best candidate even if the GP is unsure."""
+        return self.explore_runs if self.explore_runs is not None else max(
+            self.max_runs // 4, self.n_initial * self.replicates)
+
+
+@dataclass(frozen=True)
+class PointData:
+    """Successful runs grouped by design point: unit-cube position, mean, count, variance."""
+
+    labels: list[str]
+    x: np.ndarray
+    mean: np.ndarray
+    n: np.ndarray
+    var: np.ndarray
+
+    @property
+    def pooled_var(self) -> float:
+        """Within-point variance pooled over the points with ≥ 2 runs (NaN if none)."""
+        dof = np.maximum(self.n - 1, 0)
+        return float(np.sum(dof * np.nan_to_num(self.var)) / dof.sum()) if dof.sum() else math.nan
+
+
+def group_points(runs: list[dict], bounds) -> PointData:
+    ok = [r for r in runs if r.get("status") == "ok" and np.isfinite(r.get(RESPONSE, np.nan))]
+    order: dict[str, list[dict]] = {}
+    for r in ok:
+        order.setdefault(str(r["point"]), []).append(r)
+    labels = list(order)
+    x = _natural_to_unit([order[k][0] for k in labels], bounds) if labels else np.empty((0, len(FACTORS)))
+    ys = [np.array([r[RESPONSE] for r in order[k]], float) for k in labels]
+    return PointData(labels, x, np.array([y.mean() for y in ys]), np.array([y.size for y in ys]),
+                     np.array([y.var(ddof=1) if y.size > 1 else np.nan for y in ys]))
+
 
 class Surrogate:
-    """GP on the unit cube: Matérn-5/2 (ARD) × constant + white noise, normalised targets."""
+    """GP on the unit cube over point means: Matérn-5/2 (ARD) × constant, each mean with its own
+    noise variance (``noise_var``, deg²) plus a small fitted white term for lack of fit."""
 
-    def __init__(self, x: np.ndarray, y: np.ndarray, seed: int, kernel=None):
+    def __init__(self, x: np.ndarray, y: np.ndarray, noise_var: np.ndarray, seed: int, kernel=None):
         """Fit hyper-parameters, or reuse ``kernel`` as fitted (batch fantasies)."""
         import warnings
 
@@ -70,26 +122,29 @@ class Surrogate:
             kernel = (ConstantKernel(1.0, (1e-2, 1e2))
                       * Matern(length_scale=np.full(x.shape[1], 0.5), length_scale_bounds=(0.05, 20.0),
                                nu=2.5)
-                      + WhiteKernel(0.1, (1e-4, 1.0)))
+                      + WhiteKernel(1e-3, (1e-6, 0.5)))
             optimizer = "fmin_l_bfgs_b"
         else:
             optimizer = None
-        self.gp = GaussianProcessRegressor(kernel=kernel, normalize_y=True, n_restarts_optimizer=2,
+        # normalize_y=True fits y / std(y): the per-point noise must be scaled the same way
+        scale = float(np.std(y)) or 1.0
+        self.gp = GaussianProcessRegressor(kernel=kernel, alpha=np.asarray(noise_var, float) / scale**2,
+                                           normalize_y=True, n_restarts_optimizer=2,
                                            random_state=seed, optimizer=optimizer)
         with warnings.catch_warnings():
             # a factor with no effect drives its length scale to the bound: informative, not a fault
             warnings.simplefilter("ignore", ConvergenceWarning)
             self.gp.fit(x, y)
+        self.x, self.y, self.noise_var = x, y, np.asarray(noise_var, float)
 
     def predict(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Mean response and the sd of the *mean* (the white-noise part removed), degrees."""
+        """Mean response and the sd of the *mean* (the white lack-of-fit term removed), degrees."""
         mean, sd = self.gp.predict(x, return_std=True)
-        return mean, np.sqrt(np.maximum(sd**2 - self.noise_sd**2, 1e-12))
+        return mean, np.sqrt(np.maximum(sd**2 - self.white_sd**2, 1e-12))
 
     @property
-    def noise_sd(self) -> float:
-        """Replicate scatter the GP attributes to noise, in response units."""
-        # normalize_y=True: the kernel works on y / std(y); _y_train_std undoes that scaling
+    def white_sd(self) -> float:
+        """Scatter of the point means about the smooth surface beyond their own noise, degrees."""
         return math.sqrt(self.gp.kernel_.k2.noise_level) * float(self.gp._y_train_std)
 
 
@@ -118,178 +173,243 @@ def _natural_to_unit(rows: list[dict], bounds) -> np.ndarray:
     return (np.array([[r[f] for f in FACTORS] for r in rows], float) - lo) / (hi - lo)
 
 
-def propose_batch(surrogate: Surrogate, candidates: np.ndarray, x: np.ndarray, y: np.ndarray,
-                  settings: SequentialSettings) -> np.ndarray:
+def propose_batch(surrogate: Surrogate, candidates: np.ndarray, settings: SequentialSettings,
+                  noise_var: float) -> np.ndarray:
     """``batch_size`` points minimising |μ − T| − κσ, refitting on believed values in between."""
     chosen = []
-    xs, ys = x.copy(), y.copy()
+    xs, ys, alpha = surrogate.x.copy(), surrogate.y.copy(), surrogate.noise_var.copy()
     model = surrogate
     for _ in range(settings.batch_size):
         mean, sd = model.predict(candidates)
         score = np.abs(mean - settings.target) - settings.kappa * sd
         best = int(np.argmin(score))
         chosen.append(candidates[best])
+        # kriging believer: pretend the mean was observed, with the noise a new point will have
         xs = np.vstack([xs, candidates[best]])
-        ys = np.append(ys, mean[best])  # kriging believer: pretend the mean was observed
+        ys = np.append(ys, mean[best])
+        alpha = np.append(alpha, noise_var / settings.replicates)
         candidates = np.delete(candidates, best, axis=0)
-        model = Surrogate(xs, ys, settings.seed, kernel=surrogate.gp.kernel_)
+        model = Surrogate(xs, ys, alpha, settings.seed, kernel=surrogate.gp.kernel_)
     return np.array(chosen)
 
 
 def consistent_family(surrogate: Surrogate, candidates: np.ndarray, settings: SequentialSettings):
     """Candidates whose predicted mean lies within the tolerance of the target."""
     mean, sd = surrogate.predict(candidates)
-    tol = settings.tolerance_pct / 100 * settings.target
-    keep = np.abs(mean - settings.target) <= tol
+    keep = np.abs(mean - settings.target) <= settings.tolerance_deg
     return candidates[keep], mean[keep], sd[keep]
+
+
+def interval(angles: np.ndarray, confidence: float) -> tuple[float, float, float]:
+    """Mean and the two-sided t confidence interval of a replicate set."""
+    from scipy.stats import t as student_t
+
+    mean = float(np.mean(angles))
+    if angles.size < 2:
+        return mean, -math.inf, math.inf
+    half = float(student_t.ppf(0.5 + confidence / 2, angles.size - 1) * np.std(angles, ddof=1)
+                 / math.sqrt(angles.size))
+    return mean, mean - half, mean + half
 
 
 def run_sequential(out: Path, evaluate: Evaluator, settings: SequentialSettings) -> dict:
     """Run the loop in ``out`` (resumable: every run goes through the point store)."""
     from scipy.stats import qmc
 
+    from cotcal.calibrate_repose import replicates_needed
+
+    if settings.replicates < 2:
+        raise StatsError("--strategy sequential needs >= 2 replicates per point (they measure the "
+                         "scatter the surrogate is told about)")
+    if settings.n_initial * settings.replicates > settings.max_runs:
+        raise StatsError(f"the space-filling start ({settings.n_initial} points × {settings.replicates} "
+                         f"replicates) needs more runs than --max-runs {settings.max_runs}; raise "
+                         "--max-runs or lower --replicates")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    rng_candidates = qmc.Sobol(d=len(FACTORS), seed=settings.seed + 1).random(settings.n_candidates)
-    tol = settings.tolerance_pct / 100 * settings.target
+    all_candidates = qmc.Sobol(d=len(FACTORS), seed=settings.seed + 1).random(settings.n_candidates)
+    target, tol = settings.target, settings.tolerance_deg
     runs: list[dict] = []
     history: list[dict] = []
-    next_seed = SEED_OFFSET + 100 * settings.seed
+    verifications: list[dict] = []
+    next_seed = SEED_OFFSET + 10_000 * settings.seed
     start = time.monotonic()
 
-    def evaluate_rows(stage: str, params: list[dict]) -> list[dict]:
+    def evaluate_rows(stage: str, params: list[dict], copies: int) -> list[dict]:
         nonlocal next_seed
         rows = []
-        for i, p in enumerate(params):
-            rows.append({**p, "stage": stage, "point": f"{stage}-{len(runs) + i}",
-                         "replicate": next_seed})
-            next_seed += 1
+        for p in params:
+            label = f"{stage}-{len({r['point'] for r in runs}) + len(rows) // copies}"
+            for _ in range(copies):
+                rows.append({**p, "stage": stage, "point": label, "replicate": next_seed})
+                next_seed += 1
         done = evaluate(stage, rows)
         runs.extend(done)
         return done
 
+    def verify(params: dict, predicted: tuple[float, float]) -> dict:
+        """Chunks of fresh seeds until the interval is inside or outside target ± tol."""
+        label = f"verify-{len(verifications)}"
+        angles = np.empty(0)
+        outcome = "inconclusive"
+        while len(runs) + settings.verify_chunk <= settings.max_runs:
+            rows = []
+            for _ in range(settings.verify_chunk):
+                rows.append({**params, "stage": "verify", "point": label, "replicate": _take_seed()})
+            runs.extend(done := evaluate("verify", rows))
+            new = [d.get(RESPONSE, np.nan) for d in done if d.get("status") == "ok"]
+            angles = np.append(angles, np.asarray(new, float))
+            angles = angles[np.isfinite(angles)]
+            if angles.size < 2:
+                continue
+            mean, lo, hi = interval(angles, settings.confidence)
+            if target - tol <= lo and hi <= target + tol:
+                outcome = "confirmed"
+                break
+            # off by more than half the tolerance, with confidence: confirming it here would cost
+            # 4× the runs of an on-target point; its runs are worth more as data for the surrogate
+            if hi < target - tol / 2 or lo > target + tol / 2:
+                outcome = "rejected"
+                break
+            if angles.size >= settings.max_verify:
+                break
+        mean, lo, hi = interval(angles, settings.confidence) if angles.size else (math.nan,) * 3
+        record = {"params": params, "predicted": predicted[0], "predicted_sd": predicted[1],
+                  "n": int(angles.size), "mean": mean, "ci_deg": [lo, hi],
+                  "confidence": settings.confidence,
+                  "sd": float(np.std(angles, ddof=1)) if angles.size > 1 else math.nan,
+                  "rel_error_pct": abs(mean - target) / target * 100 if angles.size else math.nan,
+                  "outcome": outcome, "runs_so_far": len(runs)}
+        verifications.append(record)
+        return record
+
+    def _take_seed() -> int:
+        nonlocal next_seed
+        next_seed += 1
+        return next_seed - 1
+
     with CampaignLock(out):
         lhs = qmc.LatinHypercube(d=len(FACTORS), seed=settings.seed).random(settings.n_initial)
-        evaluate_rows("initial", _unit_to_natural(lhs, settings.bounds))
-        status, solution, verification = "budget_exhausted", None, None
-        evidence: dict = {}
-        all_candidates = rng_candidates
+        evaluate_rows("initial", _unit_to_natural(lhs, settings.bounds), settings.replicates)
+        status, solution, evidence, model = "budget_exhausted", None, {}, None
         while True:
             # Runs whose contacts collapsed (spheres sinking into each other) mark the physical
             # ceiling of the cohesion: candidates at or above it are dropped, never pushed.
             ceiling = _cohesion_ceiling(runs, settings.bounds)
-            rng_candidates = all_candidates[all_candidates[:, K_INDEX] < ceiling]
-            ok = [r for r in runs if r.get("status") == "ok" and np.isfinite(r.get(RESPONSE, np.nan))]
-            if len(ok) < 4:
-                if settings.max_runs - len(runs) >= settings.batch_size and len(rng_candidates):
-                    extra = qmc.LatinHypercube(d=len(FACTORS), seed=settings.seed + len(runs)).random(
-                        max(settings.batch_size, 4 - len(ok)))
+            candidates = all_candidates[all_candidates[:, K_INDEX] < ceiling]
+            data = group_points(runs, settings.bounds)
+            noise_var = data.pooled_var
+            if len(data.labels) < 4 or not math.isfinite(noise_var) or not len(candidates):
+                if settings.max_runs - len(runs) >= settings.replicates * 2 and len(candidates):
+                    extra = qmc.LatinHypercube(d=len(FACTORS), seed=settings.seed + len(runs)).random(2)
                     extra[:, K_INDEX] *= ceiling  # inside the feasible part of the box
-                    evaluate_rows("initial", _unit_to_natural(extra, settings.bounds))
+                    evaluate_rows("initial", _unit_to_natural(extra, settings.bounds), settings.replicates)
                     continue
-                _write_outputs(out, runs, {"status": "failed", "target_deg": settings.target,
+                _write_outputs(out, runs, {"status": "failed", "target_deg": target,
                                            "tolerance_pct": settings.tolerance_pct})
-                raise StatsError(f"only {len(ok)} successful repose runs; cannot fit a surrogate "
-                                 f"(see {out}/runs.csv for the failures)")
-            x = _natural_to_unit(ok, settings.bounds)
-            y = np.array([r[RESPONSE] for r in ok], float)
-            model = Surrogate(x, y, settings.seed)
-            mean, sd = model.predict(rng_candidates)
+                raise StatsError(f"only {len(data.labels)} design points with successful repose runs; "
+                                 f"cannot fit a surrogate (see {out}/runs.csv for the failures)")
+            model = Surrogate(data.x, data.mean, noise_var / data.n, settings.seed)
+            mean, sd = model.predict(candidates)
+            noise_sd = math.sqrt(noise_var)
+            needed = replicates_needed(noise_sd, tol, settings.confidence)
             evidence = {"max_upper_bound_deg": float(np.max(mean + 2 * sd)),
                         "min_lower_bound_deg": float(np.min(mean - 2 * sd)),
                         "max_predicted_deg": float(np.max(mean)),
-                        "best_observed_deg": float(y[np.argmin(np.abs(y - settings.target))]),
-                        "max_observed_deg": float(np.max(y)),
-                        "noise_sd_deg": model.noise_sd}
-            evidence["cohesion_ceiling"] = float(
-                settings.bounds["cohesion_energy_density"][0] + ceiling * np.diff(
-                    settings.bounds["cohesion_energy_density"])[0])
-            history.append({"runs": len(runs), **evidence})
-            if evidence["max_upper_bound_deg"] < settings.target - tol or \
-                    evidence["min_lower_bound_deg"] > settings.target + tol:
+                        "best_point_mean_deg": float(data.mean[np.argmin(np.abs(data.mean - target))]),
+                        "max_point_mean_deg": float(np.max(data.mean)),
+                        "noise_sd_deg": noise_sd, "lack_of_fit_sd_deg": model.white_sd,
+                        "runs_to_confirm_min": needed,
+                        "cohesion_ceiling": float(settings.bounds["cohesion_energy_density"][0] + ceiling
+                                                  * np.diff(settings.bounds["cohesion_energy_density"])[0])}
+            history.append({"runs": len(runs), "points": len(data.labels), **evidence})
+            if evidence["max_upper_bound_deg"] < target - tol or evidence["min_lower_bound_deg"] > target + tol:
                 status = "target_unreachable"
-                best = int(np.argmin(np.abs(mean - settings.target)))
-                solution = {"params": _unit_to_natural(rng_candidates[best], settings.bounds)[0],
+                best = int(np.argmin(np.abs(mean - target)))
+                solution = {"params": _unit_to_natural(candidates[best], settings.bounds)[0],
                             "predicted": float(mean[best]), "predicted_sd": float(sd[best])}
                 break
             remaining = settings.max_runs - len(runs)
-            close = np.abs(mean - settings.target) <= tol / 2
-            if close.any() and remaining >= settings.verify_replicates:
-                pick = int(np.flatnonzero(close)[np.argmin(sd[close])])
-                params = _unit_to_natural(rng_candidates[pick], settings.bounds)[0]
-                solution = {"params": params, "predicted": float(mean[pick]),
-                            "predicted_sd": float(sd[pick])}
-                checks = evaluate_rows("verify", [params] * settings.verify_replicates)
-                angles = np.array([c.get(RESPONSE, np.nan) for c in checks if c.get("status") == "ok"])
-                verification = {"params": params, "angles": angles.tolist(),
-                                "mean": float(np.mean(angles)) if len(angles) else math.nan,
-                                "sd": float(np.std(angles, ddof=1)) if len(angles) > 1 else math.nan}
-                verification["rel_error_pct"] = abs(verification["mean"] - settings.target) \
-                    / settings.target * 100
-                if len(angles) > 1:
-                    from scipy.stats import t as student_t
-
-                    half = float(student_t.ppf(0.975, len(angles) - 1) * verification["sd"]
-                                 / math.sqrt(len(angles)))
-                    verification["ci95_deg"] = [verification["mean"] - half, verification["mean"] + half]
-                    # the issue's criterion is the mean alone; whether n replicates can confirm it
-                    # at 95 % is reported beside it, not hidden
-                    verification["statistically_confirmed"] = half <= tol
-                if len(angles) and verification["rel_error_pct"] <= settings.tolerance_pct:
+            if needed is not None and needed > remaining:
+                status = "noise_limited"
+                best = int(np.argmin(np.abs(mean - target) + sd))
+                solution = {"params": _unit_to_natural(candidates[best], settings.bounds)[0],
+                            "predicted": float(mean[best]), "predicted_sd": float(sd[best])}
+                break
+            close = np.abs(mean - target) <= tol / 2
+            sure = close & (sd <= tol)
+            explored = len(runs) >= settings.exploration_budget
+            if sure.any() or (explored and close.any()):
+                pool = sure if sure.any() else close
+                pick = int(np.flatnonzero(pool)[np.argmin(sd[pool])])
+                params = _unit_to_natural(candidates[pick], settings.bounds)[0]
+                solution = {"params": params, "predicted": float(mean[pick]), "predicted_sd": float(sd[pick])}
+                record = verify(params, (float(mean[pick]), float(sd[pick])))
+                if record["outcome"] == "confirmed":
                     status = "verified"
                     break
-                continue
-            if remaining < settings.batch_size:
+                if record["outcome"] == "inconclusive" and math.isfinite(record["mean"]) \
+                        and record["rel_error_pct"] <= settings.tolerance_pct:
+                    status = "verified_mean_only"
+                    break
+                continue  # rejected (or out of budget): the runs are data now
+            if remaining < settings.batch_size * settings.replicates:
                 break
-            batch = propose_batch(model, rng_candidates, x, y, settings)
-            evaluate_rows("batch", _unit_to_natural(batch, settings.bounds))
+            batch = propose_batch(model, candidates, settings, noise_var)
+            evaluate_rows("batch", _unit_to_natural(batch, settings.bounds), settings.replicates)
 
-        family, fam_mean, _ = consistent_family(model, rng_candidates, settings)
+        family, _, _ = consistent_family(model, candidates, settings) if model else (np.empty((0, 4)),) * 3
         natural = np.array([[p[f] for f in FACTORS] for p in _unit_to_natural(family, settings.bounds)]) \
             if len(family) else np.empty((0, len(FACTORS)))
         credible = {f: [float(np.percentile(natural[:, i], 5)), float(np.percentile(natural[:, i], 95))]
                     for i, f in enumerate(FACTORS)} if len(natural) else {}
+        verification = verifications[-1] if verifications else None
+        by_stage: dict[str, int] = {}
+        for r in runs:
+            by_stage[r["stage"]] = by_stage.get(r["stage"], 0) + 1
         summary = {
-            "strategy": "sequential", "status": status, "target_deg": settings.target,
+            "strategy": "sequential", "status": status, "target_deg": target,
             "tolerance_pct": settings.tolerance_pct, "solution": solution, "verification": verification,
+            "verifications": verifications,
             "family": {"n_candidates": int(settings.n_candidates), "n_consistent": int(len(family)),
                        "credible_range_5_95": credible,
                        "examples": [dict(zip(FACTORS, row, strict=True)) for row in natural[:10].tolist()]},
             "evidence": evidence, "history": history,
             "runs": {"total": len(runs), "failed": sum(1 for r in runs if r.get("status") != "ok"),
-                     "reused": sum(1 for r in runs if r.get("cached"))},
+                     "reused": sum(1 for r in runs if r.get("cached")), "by_stage": by_stage},
             "wall_s": round(time.monotonic() - start, 1),
             "settings": {k: v for k, v in settings.__dict__.items() if k != "bounds"},
             "bounds": {f: list(settings.bounds[f]) for f in FACTORS},
+            "replicates_needed_for_tolerance": evidence.get("runs_to_confirm_min"),
+            "warnings": [],
         }
         noise = evidence.get("noise_sd_deg", math.nan)
-        if verification and math.isfinite(verification.get("sd", math.nan)):
-            noise = max(noise, verification["sd"])  # the GP under-estimates scatter on few runs
-        if status == "verified" and "ci95_deg" in verification and not verification["statistically_confirmed"]:
-            summary["warnings"] = [
-                f"verified by the mean of {len(verification['angles'])} replicates "
-                f"({verification['mean']:.2f}°), but their 95 % interval "
-                f"{verification['ci95_deg'][0]:.1f}–{verification['ci95_deg'][1]:.1f}° "
-                f"is wider than ±{tol:.2f}°: with a seed scatter of {noise:.1f}° this is provisional"]
-        needed = math.ceil((1.96 * noise / tol) ** 2) if noise and math.isfinite(noise) else None
-        summary["replicates_needed_for_tolerance"] = needed
-        if status == "budget_exhausted" and needed is not None and needed > settings.max_runs:
-            status = summary["status"] = "noise_limited"
-            summary["message"] = (
-                f"the run-to-run scatter of the angle ({noise:.1f}° sd: GP noise or verification replicates) "
-                f"is larger than the "
-                f"tolerance allows: confirming a mean within ±{tol:.2f}° at 95 % needs about {needed} "
-                f"replicates at one point, more than the budget of {settings.max_runs} runs. The proposed "
-                "solution and the consistent family stand as estimates; reduce the test's noise (larger "
-                "sample, more views) or raise --max-runs / --tolerance")
         if status == "verified":
             summary["calibrated"] = {f"residue-residue.{f}": v for f, v in solution["params"].items()}
-        if status == "target_unreachable":
+        elif status == "verified_mean_only":
+            summary["calibrated"] = {f"residue-residue.{f}": v for f, v in solution["params"].items()}
+            summary["warnings"].append(
+                f"the verification mean {verification['mean']:.2f}° is within ±{settings.tolerance_pct:g} % "
+                f"but its {settings.confidence:.0%} interval {verification['ci_deg'][0]:.2f}–"
+                f"{verification['ci_deg'][1]:.2f}° is not inside the band after {verification['n']} runs "
+                "(the cap): provisional")
+        elif status == "noise_limited":
             summary["message"] = (
-                f"target {settings.target}° is out of reach inside the factor box: the surrogate's "
+                f"the run-to-run scatter of the angle ({noise:.1f}° sd, pooled over the replicated "
+                f"points) is too large for the budget: confirming a mean within ±{tol:.2f}° at "
+                f"{settings.confidence:.0%} needs at least {evidence['runs_to_confirm_min']} runs at one "
+                f"point, and {settings.max_runs - len(runs)} of --max-runs {settings.max_runs} are left. "
+                "The proposed solution and the consistent family stand as estimates; raise --max-runs "
+                "(runs cost ~0.1 s) or --tolerance, or reduce the test's noise")
+        elif status == "target_unreachable":
+            summary["message"] = (
+                f"target {target}° is out of reach inside the factor box: the surrogate's "
                 f"optimistic bound (mean + 2 sd) peaks at {evidence['max_upper_bound_deg']:.1f}° and the "
-                f"largest observed angle is {evidence['max_observed_deg']:.1f}° (box: "
+                f"largest point mean is {evidence['max_point_mean_deg']:.1f}° (box: "
                 + ", ".join(f"{f} {lo:g}–{hi:g}" for f, (lo, hi) in settings.bounds.items()) + ")")
+        elif status == "budget_exhausted":
+            summary["message"] = (f"--max-runs {settings.max_runs} spent before a verification confirmed "
+                                  "the target; rerun with a larger budget to continue (finished runs are reused)")
         _write_outputs(out, runs, summary)
     return summary
 
@@ -308,32 +428,59 @@ def _write_outputs(out: Path, runs: list[dict], summary: dict) -> None:
 
 
 def _plot(out: Path, runs: list[dict], summary: dict) -> None:
+    """Left: every run (grey dots) and each design point's mean, by stage; right: each
+    verification's running mean and its confidence interval closing in on the band."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(7, 4))
+    fig = Figure(figsize=(11, 4))
     FigureCanvasAgg(fig)
-    ax = fig.add_subplot()
-    colors = {"initial": "tab:blue", "batch": "tab:orange", "verify": "tab:green"}
-    for i, r in enumerate(runs):
-        if r.get("status") == "ok":
-            ax.scatter(i + 1, r[RESPONSE], color=colors.get(r["stage"], "k"), s=18)
-    for stage, color in colors.items():
-        ax.scatter([], [], color=color, label=stage)
+    ax, axv = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.4, 1]})
     target, tol = summary["target_deg"], summary["tolerance_pct"] / 100 * summary["target_deg"]
-    ax.axhspan(target - tol, target + tol, color="tab:green", alpha=0.15, label=f"target ±{summary['tolerance_pct']} %")
-    ax.axhline(target, color="tab:green", lw=1)
+    colors = {"initial": "tab:blue", "batch": "tab:orange", "verify": "tab:green"}
+    ok = [(i + 1, r) for i, r in enumerate(runs) if r.get("status") == "ok"
+          and np.isfinite(r.get(RESPONSE, np.nan))]
+    if ok:
+        ax.scatter([i for i, _ in ok], [r[RESPONSE] for _, r in ok], color="0.75", s=4, lw=0)
+    by_point: dict[str, list[tuple[int, float, str]]] = {}
+    for i, r in ok:
+        by_point.setdefault(str(r.get("point")), []).append((i, r[RESPONSE], r["stage"]))
+    for values in by_point.values():
+        idx = [v[0] for v in values]
+        ax.errorbar(np.mean(idx), np.mean([v[1] for v in values]),
+                    yerr=np.std([v[1] for v in values], ddof=1) / math.sqrt(len(values)) if len(values) > 1 else 0,
+                    fmt="o", ms=4, color=colors.get(values[0][2], "k"))
+    for stage, color in colors.items():
+        ax.errorbar([], [], fmt="o", ms=4, color=color, label=f"{stage} point mean ± se")
+    for a in (ax, axv):
+        a.axhspan(target - tol, target + tol, color="tab:green", alpha=0.15,
+                  label=f"target ±{summary['tolerance_pct']} %")
+        a.axhline(target, color="tab:green", lw=1)
     ax.set_xlabel("LIGGGHTS run")
     ax.set_ylabel("angle of repose [°]")
-    ax.set_title(f"sequential calibration: {summary['status']}")
-    ax.legend(loc="best", fontsize=8)
+    ax.set_title(f"sequential calibration: {summary['status']}", fontsize=10)
+    ax.legend(loc="best", fontsize=7)
+    for k, ver in enumerate(summary.get("verifications") or []):
+        angles = [r[RESPONSE] for _, r in ok if r.get("point") == f"verify-{k}"]
+        if len(angles) < 2:
+            continue
+        n = np.arange(2, len(angles) + 1)
+        running = np.cumsum(angles)[1:] / n
+        sd = np.array([np.std(angles[:m], ddof=1) for m in n])
+        half = 1.96 * sd / np.sqrt(n)
+        line, = axv.plot(n, running, lw=1.2, label=f"verification {k + 1}: {ver['outcome']}")
+        axv.fill_between(n, running - half, running + half, color=line.get_color(), alpha=0.2)
+    axv.set_xlabel("verification runs")
+    axv.set_ylabel("running mean, ~95 % CI [°]")
+    axv.set_ylim(target - 8 * tol, target + 8 * tol)
+    axv.legend(loc="best", fontsize=7)
     fig.tight_layout()
     fig.savefig(out / "sequential.png", dpi=110)
 
 
 def run_sequential_repose(case, out: Path, runner_settings, *, executor, progress: bool = True,
-                          seed: int = 0, max_runs: int = 40, tolerance_pct: float = 2.0,
-                          n_initial: int | None = None, verify_replicates: int = 4) -> dict:
+                          seed: int = 0, max_runs: int = 3000, tolerance_pct: float = 2.0,
+                          n_initial: int | None = None, replicates: int = 8) -> dict:
     """``cotcal calibrate repose --strategy sequential``: the loop above on real LIGGGHTS runs.
 
     Factor box and target come from the case's ``[tests.repose]`` (the same box the paper
@@ -345,12 +492,17 @@ def run_sequential_repose(case, out: Path, runner_settings, *, executor, progres
     test = repose.test_config(case)
     bounds = {f: tuple(getattr(test.factors, f)) for f in FACTORS}
     repose.check_cohesion(case, list(bounds["cohesion_energy_density"]), test, "cohesion range")
-    batch = max(1, getattr(executor, "workers", 1))
+    workers = max(1, getattr(executor, "workers", 1))
     settings = SequentialSettings(
         target=test.target_angle_deg, bounds=bounds, tolerance_pct=tolerance_pct,
-        # 2k + 2 space-filling runs, but never more than half the budget
-        n_initial=n_initial or max(min(2 * len(FACTORS) + 2, max_runs // 2), batch), batch_size=batch,
-        verify_replicates=verify_replicates, max_runs=max_runs, seed=seed)
+        # 2k space-filling points, but never more than half the budget
+        n_initial=n_initial or max(min(4, max_runs // replicates),
+                                   min(2 * len(FACTORS), max_runs // (2 * replicates))),
+        replicates=replicates, batch_size=2,
+        # verification chunks keep every worker busy and are small next to the runs a
+        # confirmation needs (hundreds at the measured scatter)
+        verify_chunk=max(20, 10 * workers), confidence=test.confidence,
+        max_runs=max_runs, seed=seed)
     evaluate = LiggghtsEvaluator(case, Path(out), runner_settings, executor, progress=progress)
     return run_sequential(Path(out), evaluate, settings)
 
@@ -358,21 +510,26 @@ def run_sequential_repose(case, out: Path, runner_settings, *, executor, progres
 def print_summary(summary: dict, echo) -> None:
     """Human-readable lines of a sequential campaign."""
     runs = summary["runs"]
+    stages = ", ".join(f"{k} {v}" for k, v in runs.get("by_stage", {}).items())
     echo(f"sequential calibration: {summary['status']} after {runs['total']} LIGGGHTS runs "
-         f"({runs['failed']} failed, {runs['reused']} reused), {summary['wall_s']} s")
+         f"({stages}; {runs['failed']} failed, {runs['reused']} reused), {summary['wall_s']} s")
     if summary.get("solution"):
         params = ", ".join(f"{k} = {v:.4g}" for k, v in summary["solution"]["params"].items())
-        echo(f"  proposed: {params} (predicted {summary['solution']['predicted']:.2f}°)")
-    ver = summary.get("verification")
-    if ver:
-        echo(f"  verification: {ver['mean']:.2f}° over {len(ver['angles'])} runs "
-             f"(error {ver['rel_error_pct']:.2f} %, target {summary['target_deg']}°)")
+        echo(f"  proposed: {params} (predicted {summary['solution']['predicted']:.2f} "
+             f"± {summary['solution']['predicted_sd']:.2f}°)")
+    for ver in summary.get("verifications", []):
+        lo, hi = ver["ci_deg"]
+        echo(f"  verification ({ver['outcome']}): {ver['mean']:.2f}° over {ver['n']} runs, "
+             f"{ver['confidence']:.0%} CI {lo:.2f}–{hi:.2f}° (error {ver['rel_error_pct']:.2f} %, "
+             f"target {summary['target_deg']}° ± {summary['tolerance_pct']} %)")
     fam = summary["family"]
     echo(f"  parameter sets predicted within ±{summary['tolerance_pct']} %: {fam['n_consistent']} of "
          f"{fam['n_candidates']} candidates")
     for name, (lo, hi) in fam["credible_range_5_95"].items():
         echo(f"    {name}: {lo:.4g} … {hi:.4g}")
-    echo(f"  replicate noise (GP): {summary['evidence'].get('noise_sd_deg', float('nan')):.2f}°")
+    ev = summary["evidence"]
+    echo(f"  replicate scatter: {ev.get('noise_sd_deg', float('nan')):.2f}° sd (pooled); a "
+         f"±{summary['tolerance_pct']} % confirmation needs ≥ {ev.get('runs_to_confirm_min')} runs at one point")
     for warning in summary.get("warnings", []):
         echo(f"  warning: {warning}")
     if summary.get("message"):

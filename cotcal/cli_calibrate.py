@@ -28,7 +28,7 @@ def repose(
     jobs: Annotated[int | None, typer.Option(
         min=1, help="LIGGGHTS runs in parallel [default: cores]")] = None,
     replicates: Annotated[int | None, typer.Option(
-        min=1, help="runs (insertion seeds) per design point [default: the case's]")] = None,
+        min=1, help="runs (insertion seeds) per design point [default: the case's; sequential: 8]")] = None,
     set_: Annotated[list[str] | None, typer.Option(
         "--set", help="override a case key: --set tests.repose.max_time=5 (repeatable)")] = None,
     use: Annotated[list[Path] | None, typer.Option(
@@ -40,9 +40,13 @@ def repose(
     retry_failed: Annotated[bool, typer.Option(help="re-run points recorded as failed")] = False,
     progress: Annotated[bool, typer.Option(help="progress bar on stderr")] = True,
     strategy: Annotated[str, typer.Option(
-        help="paper: the paper's staged protocol (~470 runs); sequential: space-filling start + "
-             "Gaussian-process surrogate batches + verification (≤ --max-runs runs)")] = "paper",
-    max_runs: Annotated[int, typer.Option(min=8, help="run budget of --strategy sequential")] = 40,
+        help="paper: the paper's staged protocol (screen, ascent, Box–Behnken, fit, verify); "
+             "sequential: space-filling start + Gaussian-process surrogate batches + a sequential "
+             "verification that stops when its confidence interval is inside (or outside) the "
+             "tolerance (≤ --max-runs runs)")] = "paper",
+    max_runs: Annotated[int, typer.Option(
+        min=8, help="run budget of --strategy sequential (a ±2 % confirmation needs ~500+ runs at "
+                    "the cotton case's ~11° replicate scatter; ~0.1 s each)")] = 3000,
     tolerance: Annotated[float, typer.Option(
         help="--strategy sequential: accepted relative error of the verified mean, %")] = 2.0,
     seed: Annotated[int, typer.Option(help="--strategy sequential: campaign seed")] = 0,
@@ -79,12 +83,13 @@ def repose(
 
         summary = run_sequential_repose(
             loaded, out_dir, settings, executor=LocalExecutor(jobs or os.cpu_count() or 1),
-            progress=progress, seed=seed, max_runs=max_runs, tolerance_pct=tolerance)
+            progress=progress, seed=seed, max_runs=max_runs, tolerance_pct=tolerance,
+            **({"replicates": replicates} if replicates else {}))
         if json_out:
             emit_json(summary)
         else:
             print_sequential(summary, typer.echo)
-        if summary["status"] != "verified":
+        if summary["status"] not in ("verified", "verified_mean_only"):
             raise typer.Exit(1)
         return
     summary = run_calibration(loaded, out_dir, settings,

@@ -246,7 +246,7 @@ class ReposeTest(_Strict):
     max_time: PositiveFloat = Field(10.0, description="s of simulated time at most")
     n_views: Annotated[int, Field(ge=1)] = 4
     audit_images: bool = Field(
-        True, description="write audit.png per run (~0.15 s of CPU each; false for big campaigns)")
+        True, description="write audit.png per run (~5 ms each, drawn with Pillow)")
     flank: tuple[Annotated[float, Field(ge=0, le=1)], Annotated[float, Field(ge=0, le=1)]] = (
         0.2, 0.8)
     target_angle_deg: Annotated[float, Field(gt=0, lt=90)] = 47.46
@@ -271,7 +271,10 @@ class ReposeTest(_Strict):
     verify_from_noise: bool = Field(
         True, description="raise the verification runs to what the noise floor needs for a "
                           "confidence interval of ± tolerance_pct (capped)")
-    max_verify_replicates: Annotated[int, Field(ge=1)] = 200
+    verify_precision_pct: PositiveFloat | None = Field(
+        None, description="half-width of the verification's confidence interval the noise floor "
+                          "sizes its runs for, % of the target (default: tolerance_pct / 2)")
+    max_verify_replicates: Annotated[int, Field(ge=1)] = 1000
 
     @field_validator("flank")
     @classmethod

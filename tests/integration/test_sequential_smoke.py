@@ -16,28 +16,43 @@ pytestmark = pytest.mark.liggghts
 CASE = str(ROOT / "cases" / "cotton.toml")
 
 
-def test_sequential_campaign_runs_resumes_and_reports(tmp_path, liggghts_executable):
+def test_a_40_run_budget_stops_as_noise_limited_and_resumes(tmp_path, liggghts_executable):
     out = tmp_path / "seq"
     argv = ["calibrate", "repose", CASE, "--strategy", "sequential", "--out", str(out),
-            "--max-runs", "8", "--jobs", "2", "--no-progress", "--json",
+            "--max-runs", "40", "--replicates", "4", "--jobs", "2", "--no-progress", "--json",
             "--set", "tests.repose.max_time=2.0"]
     first = CliRunner().invoke(app, argv)
     summary = json.loads(first.stdout)
-    # 8 runs cannot confirm a mean within 2 % of 47.46° against a ~10° replicate scatter: the
-    # campaign must end honestly (not "verified" by luck is possible, so accept both) and say why
-    assert summary["status"] in {"verified", "noise_limited", "budget_exhausted", "target_unreachable"}
-    assert first.exit_code == (0 if summary["status"] == "verified" else 1)
-    assert summary["runs"]["total"] <= 8
+    # the replicated start measures the real scatter (~10° for a 12-sphere heap): confirming a mean
+    # within ±2 % of 47.46° needs hundreds of runs, so the campaign stops after its start and says so
+    assert summary["status"] == "noise_limited" and first.exit_code == 1
+    assert summary["evidence"]["noise_sd_deg"] > 3.0
+    assert summary["evidence"]["runs_to_confirm_min"] > 40 and "at least" in summary["message"]
+    assert summary["runs"]["total"] == summary["runs"]["by_stage"]["initial"] <= 40
     runs = pd.read_csv(out / "runs.csv")
     assert len(runs) == summary["runs"]["total"]
     assert {"restitution", "rolling_friction", "static_friction", "cohesion_energy_density",
-            "repose_angle_deg", "status", "run_dir"} <= set(runs.columns)
+            "repose_angle_deg", "status", "run_dir", "point"} <= set(runs.columns)
+    assert runs.groupby("point").size().eq(4).all()  # 4 seeds per design point
     for f, (lo, hi) in summary["bounds"].items():  # never outside the physical box
         assert runs[f].between(lo, hi).all()
-    assert summary["evidence"]["noise_sd_deg"] > 0
-    if summary["status"] == "noise_limited":
-        assert summary["replicates_needed_for_tolerance"] > 8 and "replicates" in summary["message"]
     assert (out / "sequential.png").exists()
     # rerun: every simulation is reused from the point store
     again = json.loads(CliRunner().invoke(app, argv).stdout)
     assert again["runs"]["reused"] == again["runs"]["total"] == summary["runs"]["total"]
+
+
+def test_a_loose_tolerance_is_confirmed_by_its_interval(tmp_path, liggghts_executable):
+    # ±25 % of 47.46° is within reach of ~a dozen runs at the measured scatter: the whole loop
+    # (start, surrogate, sequential verification) on real LIGGGHTS, confirmed by the CI itself
+    out = tmp_path / "seq"
+    argv = ["calibrate", "repose", CASE, "--strategy", "sequential", "--out", str(out),
+            "--max-runs", "160", "--replicates", "4", "--tolerance", "25", "--jobs", "2",
+            "--no-progress", "--json", "--set", "tests.repose.max_time=2.0"]
+    result = CliRunner().invoke(app, argv)
+    summary = json.loads(result.stdout)
+    assert summary["status"] == "verified" and result.exit_code == 0, summary.get("message")
+    ver = summary["verification"]
+    lo, hi = ver["ci_deg"]
+    assert ver["outcome"] == "confirmed" and 47.46 * 0.75 <= lo <= hi <= 47.46 * 1.25
+    assert set(summary["calibrated"]) == {f"residue-residue.{f}" for f in summary["bounds"]}

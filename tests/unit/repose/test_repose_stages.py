@@ -74,6 +74,11 @@ def test_full_campaign_with_a_reachable_target(case, tmp_path):
     # one row per simulation; the five centre points have 5 × 3 distinct seeds
     centre = runs[runs["kind"] == "centre"]
     assert len(centre) == 15 and centre["replicate"].nunique() == 15
+    # every Box–Behnken point has its own seeds (a shared seed set would shift the whole surface)
+    assert runs["replicate"].nunique() == len(runs)
+    # ... and the ascent, with common seeds, measured how much a seed carries across settings
+    shared = summary["noise_floor"]["shared_seed_effect"]
+    assert 0.0 <= shared["icc"] <= 1.0 and shared["n_groups"] == 3 and shared["n_seeds"] == 3
     fit = json.loads((tmp_path / "fit" / "summary.json").read_text())
     assert fit["r2"] > 0.9
     params = fit["solution"]["params"]
@@ -83,8 +88,10 @@ def test_full_campaign_with_a_reachable_target(case, tmp_path):
     ver = summary["verification"]
     assert ver["rel_error_pct"] < 3.0 and ver["within_tolerance"]
     assert not ver["best_reachable_only"]
-    # the fake's noise (1.5°) needs fewer than the case's 12 verification runs for ±3 %
-    assert ver["n_ok"] == 12
+    # verification sized for a ±1.5 % interval (half the tolerance) from the noise floor, at least
+    # the case's 12 runs
+    needed = summary["noise_floor"]["replicates_needed"]["1.5pct_of_target"]
+    assert ver["n_ok"] == max(12, needed) and ver["sized_by"].startswith("noise floor" if needed > 12 else "case")
     # noise floor from 15 centre runs ~ the fake's 1.5°
     noise = summary["noise_floor"]
     assert noise["n_runs"] == 15 and noise["sd_deg"] == pytest.approx(NOISE, rel=0.5)
@@ -236,3 +243,18 @@ def test_verification_is_sized_by_the_noise_floor(tmp_path):
     verify = json.loads((tmp_path / "verify" / "summary.json").read_text())
     assert summary["noise_floor"]["replicates_needed"]["3pct_of_target"] > 30
     assert verify["n_requested"] == 30 and "noise floor" in verify["sized_by"]
+
+
+def test_shared_seed_effect_recovers_a_known_intraclass_correlation():
+    rng = np.random.default_rng(3)
+    n_steps, n_seeds, seed_sd, noise_sd = 6, 400, 6.0, 8.0
+    seed_effect = rng.normal(0, seed_sd, n_seeds)
+    rows = [{"step": s, "replicate": r, "status": "ok",
+             cal.RESPONSE: 40 + 2 * s + seed_effect[r] + rng.normal(0, noise_sd)}
+            for s in range(n_steps) for r in range(n_seeds)]
+    out = cal.shared_seed_effect(pd.DataFrame(rows), "step")
+    assert out["icc"] == pytest.approx(36 / (36 + 64), abs=0.06)
+    assert out["seed_sd_deg"] == pytest.approx(seed_sd, rel=0.12)
+    # independent seeds: no shared part
+    rows = [{**row, cal.RESPONSE: 40 + rng.normal(0, noise_sd)} for row in rows]
+    assert cal.shared_seed_effect(pd.DataFrame(rows), "step")["icc"] < 0.03

@@ -32,40 +32,69 @@ def make_evaluator(scale: float, noise: float, seed: int = 0):
     return evaluate, calls
 
 
-def test_reaches_and_verifies_target_within_budget(tmp_path):
+def test_reaches_and_confirms_the_target(tmp_path):
     evaluate, calls = make_evaluator(scale=1.0, noise=1.0)
-    settings = SequentialSettings(target=35.0, bounds=BOUNDS, n_initial=10, batch_size=2,
-                                  verify_replicates=4, max_runs=40)
+    settings = SequentialSettings(target=35.0, bounds=BOUNDS, n_initial=8, replicates=4, batch_size=2,
+                                  verify_chunk=8, max_runs=400)
     summary = run_sequential(tmp_path, evaluate, settings)
     assert summary["status"] == "verified", summary
-    assert summary["runs"]["total"] <= 40
-    assert summary["verification"]["rel_error_pct"] <= 2.0
+    ver = summary["verification"]
+    # confirmed = the whole confidence interval inside target ± 2 %
+    lo, hi = ver["ci_deg"]
+    assert ver["outcome"] == "confirmed" and 35 * 0.98 <= lo <= hi <= 35 * 1.02
+    assert ver["n"] % 8 == 0 and summary["runs"]["total"] <= 400
+    assert summary["runs"]["by_stage"]["initial"] == 8 * 4
     fam = summary["family"]
     assert fam["n_consistent"] > 0
     for f in FACTORS:
         lo, hi = fam["credible_range_5_95"][f]
         assert BOUNDS[f][0] <= lo <= hi <= BOUNDS[f][1]
     assert (tmp_path / "runs.csv").exists() and (tmp_path / "sequential.png").exists()
-    assert max(calls[1:]) <= 4  # batches of 2, verification of 4
+    assert max(calls[1:]) <= 8  # batches of 2 points × 4 replicates, verification chunks of 8
+    assert summary["evidence"]["noise_sd_deg"] == pytest.approx(1.0, rel=0.3)
+
+
+def test_a_wrong_verification_is_rejected_and_its_runs_correct_the_surrogate(tmp_path):
+    # the surface's corner: a sharp bend the smooth GP first misjudges; every verification that
+    # is rejected must have its interval outside the band, and the campaign still confirms
+    evaluate, _ = make_evaluator(scale=1.0, noise=3.0, seed=5)
+    settings = SequentialSettings(target=35.0, bounds=BOUNDS, n_initial=6, replicates=3, batch_size=2,
+                                  verify_chunk=20, max_runs=3000, seed=2)
+    summary = run_sequential(tmp_path, evaluate, settings)
+    assert summary["status"] == "verified"
+    for ver in summary["verifications"][:-1]:
+        lo, hi = ver["ci_deg"]
+        assert ver["outcome"] == "rejected" and (hi < 35 * 0.99 or lo > 35 * 1.01)
+    assert abs(summary["verification"]["mean"] - 35.0) <= 0.7
 
 
 def test_unreachable_target_is_reported_with_evidence(tmp_path):
     evaluate, _ = make_evaluator(scale=0.5, noise=0.5)  # peaks near 22°
-    settings = SequentialSettings(target=47.46, bounds=BOUNDS, n_initial=10, max_runs=40)
+    settings = SequentialSettings(target=47.46, bounds=BOUNDS, n_initial=8, replicates=3, max_runs=200)
     summary = run_sequential(tmp_path, evaluate, settings)
     assert summary["status"] == "target_unreachable"
     assert summary["evidence"]["max_upper_bound_deg"] < 47.46
     assert "out of reach" in summary["message"]
-    assert summary["runs"]["total"] <= 40
     # never a parameter outside the box
     params = summary["solution"]["params"]
     for f in FACTORS:
         assert BOUNDS[f][0] <= params[f] <= BOUNDS[f][1]
 
 
-def test_noise_is_estimated(tmp_path):
-    evaluate, _ = make_evaluator(scale=1.0, noise=2.0, seed=3)
-    settings = SequentialSettings(target=35.0, bounds=BOUNDS, n_initial=12, max_runs=24,
-                                  tolerance_pct=0.1)
+def test_a_budget_below_the_statistical_minimum_stops_as_noise_limited(tmp_path):
+    # 10° scatter, ±2 % of 35° = ±0.7°: a confirmation needs ~800 runs; a 40-run budget cannot
+    evaluate, calls = make_evaluator(scale=1.0, noise=10.0, seed=3)
+    settings = SequentialSettings(target=35.0, bounds=BOUNDS, n_initial=4, replicates=4, max_runs=40)
     summary = run_sequential(tmp_path, evaluate, settings)
-    assert summary["evidence"]["noise_sd_deg"] == pytest.approx(2.0, rel=0.6)
+    assert summary["status"] == "noise_limited"
+    assert summary["evidence"]["runs_to_confirm_min"] > 500
+    assert summary["runs"]["total"] == 16  # stopped right after the start: no run wasted
+    assert "at least" in summary["message"] and summary["solution"] is not None
+
+
+def test_one_replicate_per_point_is_refused(tmp_path):
+    from cotcal.errors import StatsError
+
+    evaluate, _ = make_evaluator(scale=1.0, noise=1.0)
+    with pytest.raises(StatsError, match="replicates"):
+        run_sequential(tmp_path, evaluate, SequentialSettings(target=35.0, bounds=BOUNDS, replicates=1))
