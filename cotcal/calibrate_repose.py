@@ -61,8 +61,11 @@ PAIR_PROPS = {"restitution": "restitution", "rolling_friction": "rolling_frictio
               "cohesion_energy_density": "cohesion_energy_density"}
 #: A screened k is past the physical range when more runs than this failed (sinking, blow-up).
 MAX_FAIL_FRACTION = 0.2
-#: Seed-index offset of verification runs (fresh seeds, independent of the design runs).
-VERIFY_SEED_OFFSET = 20_000
+#: Seed indices (replicate numbers) of campaign seed s (``--seed``): design runs from
+#: s·SEED_STRIDE, verification runs from s·SEED_STRIDE + VERIFY_SEED_OFFSET; the sequential
+#: strategy's from 1 000 000 (:data:`cotcal.calibrate_sequential.SEED_OFFSET`): all disjoint.
+VERIFY_SEED_OFFSET = 50_000
+SEED_STRIDE = 100_000
 
 #: ``evaluate(stage, rows) -> rows with responses`` — LIGGGHTS in production, a polynomial in tests.
 Evaluator = Callable[[str, list[dict]], list[dict]]
@@ -108,6 +111,12 @@ class Context:
     verify_replicates: int
     warnings: list[str]
     plots: bool = True
+    seed: int = 0
+
+    @property
+    def seed_base(self) -> int:
+        """First seed index of this campaign seed (``--seed``): blocks of :data:`SEED_STRIDE`."""
+        return self.seed * SEED_STRIDE
 
     @property
     def test(self):
@@ -123,12 +132,15 @@ class Context:
         return path
 
 
-def settings_hash(case: Case, replicates: int, verify_replicates: int) -> str:
-    """Hash of everything a stage's results depend on (the repose section, pairs, replicates)."""
+def settings_hash(case: Case, replicates: int, verify_replicates: int, seed: int = 0) -> str:
+    """Hash of everything a stage's results depend on (the repose section, pairs, replicates,
+    campaign seed)."""
     payload = {"test": case.tests.repose.model_dump(mode="json"),
                "pairs": {k: v.model_dump(mode="json") for k, v in case.pairs.items()},
                "materials": {k: v.model_dump(mode="json") for k, v in case.materials.items()},
                "replicates": replicates, "verify_replicates": verify_replicates}
+    if seed:
+        payload["seed"] = seed
     return hashlib.sha1(json.dumps(payload, sort_keys=True).encode()).hexdigest()[:12]
 
 
@@ -385,7 +397,7 @@ def plot_screen(ctx: Context, runs: pd.DataFrame, points: pd.DataFrame, bounds: 
 
 def stage_screen(ctx: Context, shash: str) -> dict:
     test = ctx.test  # the cohesion values were guarded by run_calibration
-    rows = _rows("screen", screen_designs(ctx), ctx.replicates)
+    rows = _rows("screen", screen_designs(ctx), ctx.replicates, seed_offset=ctx.seed_base)
     runs, points = _write_tables(ctx, "screen", ctx.evaluate("screen", rows),
                                  ["series"])
     bounds = screen_bounds(points, ctx.target, test.factors.cohesion_energy_density)
@@ -441,7 +453,7 @@ def stage_ascent(ctx: Context, shash: str) -> dict:
     bounds = screen["x4_bounds"]
     designs = ascent_designs(ctx, bounds)
     runs, points = _write_tables(ctx, "ascent", ctx.evaluate("ascent", _rows(
-        "ascent", designs, ctx.replicates)), ["step"])
+        "ascent", designs, ctx.replicates, seed_offset=ctx.seed_base)), ["step"])
     points["rel_err_pct"] = [relative_error_pct(v, ctx.target) if math.isfinite(v) else math.nan
                              for v in points[RESPONSE]]
     points.to_csv(ctx.stage_dir("ascent") / "points.csv", index=False)
@@ -563,7 +575,7 @@ def stage_bbd(ctx: Context, shash: str) -> dict:
     if note:
         ctx.warnings.append(note)
     designs, _ = bbd_designs(ctx, levels)
-    rows = _rows("bbd", designs, ctx.replicates, distinct_seeds_by="point")
+    rows = _rows("bbd", designs, ctx.replicates, seed_offset=ctx.seed_base, distinct_seeds_by="point")
     runs, points = _write_tables(ctx, "bbd", ctx.evaluate("bbd", rows), ["kind"])
     noise = noise_floor(runs, ctx)
     # measured where it matters: the ascent steps the design spans (common seeds there)
@@ -729,7 +741,7 @@ def stage_verify(ctx: Context, shash: str) -> dict:
             n_verify = min(needed, ctx.test.max_verify_replicates)
             sized_by = (f"noise floor: {needed} runs for a {ctx.test.confidence:.0%} interval of "
                         f"±{precision:g} % (cap {ctx.test.max_verify_replicates})")
-    rows = _rows("verify", [{"point": 1, **params}], n_verify, seed_offset=VERIFY_SEED_OFFSET)
+    rows = _rows("verify", [{"point": 1, **params}], n_verify, seed_offset=ctx.seed_base + VERIFY_SEED_OFFSET)
     runs, points = _write_tables(ctx, "verify", ctx.evaluate("verify", rows), [])
     ok = runs[runs["status"] == "ok"]
     angles = pd.to_numeric(ok[RESPONSE], errors="coerce").dropna().to_numpy()
@@ -831,12 +843,13 @@ def material_card(ctx: Context, summaries: dict[str, dict]) -> dict:
 def run_calibration(case: Case, out: Path, settings=None, *, executor=None, stage: str = "all",
                     progress: bool = True, replicates: int | None = None,
                     retry_failed: bool = False, evaluate: Evaluator | None = None,
-                    plots: bool = True) -> dict:
+                    plots: bool = True, seed: int = 0) -> dict:
     """Run one stage (or all) of the repose calibration in ``out``; returns the campaign summary.
 
     ``evaluate`` replaces LIGGGHTS (tests only); otherwise ``settings``/``executor`` drive
     :class:`LiggghtsEvaluator`. ``plots=False`` skips the PNGs (the per-run audit images are
-    written by the virtual test either way).
+    written by the virtual test either way). ``seed`` selects an independent set of insertion
+    seeds for every stage (0: the default set), to repeat the whole campaign.
     """
     test = repose.test_config(case)
     if stage != "all" and stage not in STAGES:
@@ -852,8 +865,11 @@ def run_calibration(case: Case, out: Path, settings=None, *, executor=None, stag
 
         evaluate = LiggghtsEvaluator(case, out, settings, executor or LocalExecutor(1),
                                      progress=progress, retry_failed=retry_failed)
-    ctx = Context(case, out, evaluate, r, rv, list(dict.fromkeys(early)), plots)
-    shash = settings_hash(case, r, rv)
+    if not 0 <= seed < 10:  # 10 blocks of SEED_STRIDE stay below the sequential strategy's
+        raise ConfigError(f"--seed {seed}: expected 0 … 9 (each campaign seed is a block of "
+                          f"{SEED_STRIDE} insertion seeds)")
+    ctx = Context(case, out, evaluate, r, rv, list(dict.fromkeys(early)), plots, seed)
+    shash = settings_hash(case, r, rv, seed)
     start = time.monotonic()
     wanted = STAGES if stage == "all" else (stage,)
     with CampaignLock(out):

@@ -43,8 +43,10 @@ from cotcal.workspace import CampaignLock, write_json_atomic
 
 FACTORS = ("restitution", "rolling_friction", "static_friction", "cohesion_energy_density")
 RESPONSE = "repose_angle_deg"
-#: Seed indices of sequential runs start here (fresh seeds, apart from the paper strategy's).
-SEED_OFFSET = 30_000
+#: Seed indices of sequential runs start here, 50 000 per campaign seed (apart from the paper
+#: strategy's, which stay below 1 000 000).
+SEED_OFFSET = 1_000_000
+SEED_STRIDE = 50_000
 
 Evaluator = Callable[[str, list[dict]], list[dict]]
 
@@ -221,6 +223,9 @@ def run_sequential(out: Path, evaluate: Evaluator, settings: SequentialSettings)
     if settings.replicates < 2:
         raise StatsError("--strategy sequential needs >= 2 replicates per point (they measure the "
                          "scatter the surrogate is told about)")
+    if not 0 <= settings.seed < 10 or settings.max_runs > SEED_STRIDE:
+        raise StatsError(f"--seed {settings.seed} / --max-runs {settings.max_runs}: expected a seed 0 … 9 "
+                         f"and at most {SEED_STRIDE} runs (each campaign seed owns a block of insertion seeds)")
     if settings.n_initial * settings.replicates > settings.max_runs:
         raise StatsError(f"the space-filling start ({settings.n_initial} points × {settings.replicates} "
                          f"replicates) needs more runs than --max-runs {settings.max_runs}; raise "
@@ -232,7 +237,7 @@ def run_sequential(out: Path, evaluate: Evaluator, settings: SequentialSettings)
     runs: list[dict] = []
     history: list[dict] = []
     verifications: list[dict] = []
-    next_seed = SEED_OFFSET + 10_000 * settings.seed
+    next_seed = SEED_OFFSET + SEED_STRIDE * settings.seed
     start = time.monotonic()
 
     def evaluate_rows(stage: str, params: list[dict], copies: int) -> list[dict]:

@@ -49,7 +49,9 @@ def repose(
                     "the cotton case's ~11° replicate scatter; ~0.1 s each)")] = 3000,
     tolerance: Annotated[float, typer.Option(
         help="--strategy sequential: accepted relative error of the verified mean, %")] = 2.0,
-    seed: Annotated[int, typer.Option(help="--strategy sequential: campaign seed")] = 0,
+    seed: Annotated[int, typer.Option(
+        min=0, max=9, help="campaign seed 0–9: an independent set of insertion seeds (and, for "
+                           "--strategy sequential, of start design), to repeat a campaign")] = 0,
     json_out: Annotated[bool, typer.Option(
         "--json", help="print the machine-readable summary to stdout")] = False,
 ) -> None:
@@ -95,7 +97,7 @@ def repose(
     summary = run_calibration(loaded, out_dir, settings,
                               executor=LocalExecutor(jobs or os.cpu_count() or 1), stage=stage,
                               progress=progress, replicates=replicates,
-                              retry_failed=retry_failed)
+                              retry_failed=retry_failed, seed=seed)
     if json_out:
         emit_json(summary)
     else:

@@ -3,49 +3,66 @@
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 
 #: LIGGGHTS' insertion and template fixes refuse seeds <= 10000; the first prime above.
 FIRST_SEED_PRIME = 10007
-_PRIMES = np.zeros(0, dtype=np.int64)
-#: Above this start, primes are found by trial division (a few are wanted, far out).
-_TABLE_LIMIT = 50_000_000
+#: Seeds are C ints in LIGGGHTS.
+MAX_SEED = 2**31 - 1
+#: Numbers per seed slot in a replicate's window: primes below 2^31 are at least 1 in 21.5, so a
+#: window of 65 numbers per wanted seed holds ~3× as many primes as wanted.
+WINDOW_PER_SEED = 65
 
 
-def _primes_below(limit: int) -> np.ndarray:
-    """All primes < ``limit`` (sieve of Eratosthenes)."""
-    sieve = np.ones(limit, dtype=bool)
+@lru_cache(maxsize=1)
+def _base_primes() -> np.ndarray:
+    """Primes up to sqrt(2^31): enough to sieve any window of seeds."""
+    limit = math.isqrt(MAX_SEED) + 1
+    sieve = np.ones(limit + 1, dtype=bool)
     sieve[:2] = False
-    for p in range(2, math.isqrt(limit - 1) + 1):
+    for p in range(2, math.isqrt(limit) + 1):
         if sieve[p]:
             sieve[p * p::p] = False
     return np.flatnonzero(sieve)
 
 
-def primes_from(start: int, count: int, skip: int = 0) -> list[int]:
-    """The primes >= ``max(start, 10007)`` numbered ``skip`` … ``skip + count − 1`` (from a table grown by
-    doubling and kept: a campaign asks for thousands of seed blocks)."""
-    global _PRIMES
+def primes_in(lo: int, hi: int) -> np.ndarray:
+    """All primes in [lo, hi) (a segmented sieve: cost ∝ hi − lo, whatever lo is)."""
+    lo = max(lo, 2)
+    if hi <= lo:
+        return np.zeros(0, dtype=np.int64)
+    if hi > MAX_SEED + 1:
+        raise ValueError(f"seed window [{lo}, {hi}) passes 2^31")
+    window = np.ones(hi - lo, dtype=bool)
+    for p in _base_primes():
+        if p * p >= hi:
+            break
+        first = max(p * p, -(-lo // p) * p)
+        window[first - lo::p] = False
+    return lo + np.flatnonzero(window)
+
+
+def primes_from(start: int, count: int) -> list[int]:
+    """The first ``count`` primes >= ``max(start, 10007)``."""
     start = max(start, FIRST_SEED_PRIME)
-    if start > _TABLE_LIMIT:
-        return _primes_by_trial(start, skip + count)[skip:]
-    while True:
-        first = int(np.searchsorted(_PRIMES, start)) + skip
-        if first + count <= len(_PRIMES):
-            return [int(p) for p in _PRIMES[first:first + count]]
-        # prime gaps near n average ln n: 2·n·ln(...) past start is nearly always enough
-        n = skip + count
-        limit = max(2 * int(_PRIMES[-1]) if len(_PRIMES) else 0,
-                    start + int(2 * n * math.log(start + n + 10)) + 100)
-        _PRIMES = _primes_below(limit)
+    span = max(64, count * WINDOW_PER_SEED)
+    found = primes_in(start, start + span)
+    while len(found) < count:
+        span *= 2
+        found = primes_in(start, start + span)
+    return [int(p) for p in found[:count]]
 
 
-def _primes_by_trial(start: int, count: int) -> list[int]:
-    out: list[int] = []
-    n = start
-    while len(out) < count:
-        if n % 2 and all(n % p for p in range(3, math.isqrt(n) + 1, 2)):
-            out.append(n)
-        n += 1
-    return out
+def seed_block(index: int, count: int) -> list[int]:
+    """``count`` distinct primes for block ``index``, never shared with another block: the first
+    primes of the window ``[10007 + index·W, 10007 + (index+1)·W)``, W = 65·count."""
+    if index < 0:
+        raise ValueError(f"seed block index must be >= 0, found {index}")
+    width = WINDOW_PER_SEED * count
+    lo = FIRST_SEED_PRIME + index * width
+    found = primes_in(lo, lo + width)
+    if len(found) < count:  # ~3× the primes needed are expected; far below means a bug
+        raise ValueError(f"only {len(found)} primes in seed window {lo}…{lo + width}")
+    return [int(p) for p in found[:count]]

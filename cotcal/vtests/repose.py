@@ -40,7 +40,7 @@ from cotcal import __version__, cohesion, meshes, physics
 from cotcal.config import Case, ReposeTest
 from cotcal.errors import ConfigError, MeasurementError, ParseError
 from cotcal.render import render_deck
-from cotcal.seeds import primes_from
+from cotcal.seeds import seed_block
 from cotcal.workspace import PointSpec
 
 NAME = "repose"
@@ -56,7 +56,6 @@ RESPONSES = ("repose_angle_deg", "left_deg", "right_deg", "retained_in_funnel", 
              "n_on_plate")
 #: A particle faster than this (m/s) at any thermo output means the contacts blew apart.
 BLOWUP_SPEED = 20.0
-FIRST_PRIME = 10007
 
 
 @dataclass(frozen=True)
@@ -171,13 +170,13 @@ def gamma_equivalents(case: Case, k: float, test: ReposeTest | None = None) -> d
 def seeds_for(replicate: int, n_classes: int, n_particles: int) -> list[int]:
     """Distinct primes > 10000 for one replicate: 2 per size class + 1 per insertion fix.
 
-    Replicate r takes the r-th block of consecutive primes from 10007, so no seed repeats within a
-    deck or between replicates.
+    Replicate r takes its own window of numbers (:func:`cotcal.seeds.seed_block`), so no seed
+    repeats within a deck or between replicates, and any replicate number below ~1.6 million
+    costs the same.
     """
     if replicate < 0:
         raise ConfigError(f"replicate must be >= 0, found {replicate}")
-    slots = 2 * n_classes + n_particles
-    return primes_from(FIRST_PRIME, slots, skip=replicate * slots)
+    return seed_block(replicate, 2 * n_classes + n_particles)
 
 
 def timestep(case: Case, test: ReposeTest) -> float:

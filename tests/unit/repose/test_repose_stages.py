@@ -258,3 +258,13 @@ def test_shared_seed_effect_recovers_a_known_intraclass_correlation():
     # independent seeds: no shared part
     rows = [{**row, cal.RESPONSE: 40 + rng.normal(0, noise_sd)} for row in rows]
     assert cal.shared_seed_effect(pd.DataFrame(rows), "step")["icc"] < 0.03
+
+
+def test_campaign_seed_selects_a_disjoint_set_of_insertion_seeds(case, tmp_path):
+    cal.run_calibration(case, tmp_path / "s0", evaluate=fake(), stage="screen")
+    cal.run_calibration(case, tmp_path / "s1", evaluate=fake(), stage="screen", seed=1)
+    s0 = set(pd.read_csv(tmp_path / "s0" / "screen" / "runs.csv")["replicate"])
+    s1 = set(pd.read_csv(tmp_path / "s1" / "screen" / "runs.csv")["replicate"])
+    assert s0 == {0, 1, 2} and s1 == {cal.SEED_STRIDE + r for r in (0, 1, 2)}
+    with pytest.raises(ConfigError, match="--seed"):
+        cal.run_calibration(case, tmp_path / "s2", evaluate=fake(), stage="screen", seed=10)
