@@ -786,7 +786,6 @@ def stage_run_counts(case: Case, replicates: int | None = None) -> dict[str, int
 
 def material_card(ctx: Context, summaries: dict[str, dict]) -> dict:
     """The residue–residue parameter set (calibrated or best reachable, flagged) + provenance."""
-    test = ctx.test
     fit = summaries.get("fit", {})
     verify = summaries.get("verify", {})
     if fit.get("status") == "ok":
@@ -795,21 +794,37 @@ def material_card(ctx: Context, summaries: dict[str, dict]) -> dict:
         params, status = fit["best_reachable"]["params"], "best_reachable_not_calibrated"
     else:
         params, status = None, "incomplete"
+    verification = {k: verify.get(k) for k in (
+        "mean_deg", "sd_deg", "ci_deg", "confidence", "n_ok", "rel_error_pct",
+        "tolerance_pct", "within_tolerance", "target_in_ci", "ci_inside_tolerance",
+        "best_reachable_only")} if verify else None
+    card = repose_card(ctx.case, params, status, verification, strategy="paper")
+    if fit.get("status") == "target_unreachable":
+        card["evidence"] = fit.get("evidence")
+        card["message"] = fit.get("message")
+    return card
+
+
+def repose_card(case: Case, params: dict | None, status: str, verification: dict | None, *,
+                strategy: str) -> dict:
+    """Material card of a repose calibration (either strategy): the residue–residue set with its
+    EDEM-equivalent surface energy and resting overlaps, the residue–wall pair as used."""
+    test = repose.test_config(case)
     pair = f"{test.material}-{test.material}"
-    wall = ctx.case.pair(test.material, test.plate)
+    wall = case.pair(test.material, test.plate)
     card: dict[str, Any] = {
-        "case": ctx.case.case.name, "case_hash": case_hash(ctx.case),
-        "cotcal_version": __version__, "test": "repose", "status": status,
-        "target_angle_deg": ctx.target, "target_source": test.target_source,
+        "case": case.case.name, "case_hash": case_hash(case),
+        "cotcal_version": __version__, "test": "repose", "strategy": strategy, "status": status,
+        "target_angle_deg": test.target_angle_deg, "target_source": test.target_source,
         "liggghts_usage": ("pair_style gran model hertz tangential history cohesion sjkr "
                            f"rolling_friction {test.rolling_model}; cohesionEnergyDensity "
                            f"{test.material}-{test.material} only; walls without cohesion"),
-        "pairs": {}, "verification": None,
+        "pairs": {}, "verification": verification,
     }
     if params is not None:
         k = params["cohesion_energy_density"]
-        mat = ctx.case.materials[test.material]
-        e_star = repose.pair_e_star(ctx.case, test)
+        mat = case.materials[test.material]
+        e_star = repose.pair_e_star(case, test)
         card["pairs"][pair] = {
             **{name: {"value": params[name], "unit": "J/m³" if name == "cohesion_energy_density"
                       else "—"} for name in FACTORS},
@@ -823,20 +838,13 @@ def material_card(ctx: Context, summaries: dict[str, dict]) -> dict:
                         for s in test.sizes} for reading in ("3pi", "1.5pi")},
             },
             "resting_overlap_ratio": {f"{d * 1e3:g}mm": v for d, v in repose.overlap_ratios(
-                ctx.case, k, test).items()},
+                case, k, test).items()},
             "young_modulus_pa": mat.youngs_modulus,
         }
     card["pairs"][f"{test.material}-{test.plate}"] = {
         "restitution": wall.restitution, "static_friction": wall.static_friction,
         "rolling_friction": wall.rolling_friction, "cohesion_energy_density": 0.0,
         "source": wall.source or "case"}
-    if verify:
-        card["verification"] = {k: verify.get(k) for k in (
-            "mean_deg", "sd_deg", "ci_deg", "confidence", "n_ok", "rel_error_pct",
-            "tolerance_pct", "within_tolerance", "target_in_ci", "best_reachable_only")}
-    if fit.get("status") == "target_unreachable":
-        card["evidence"] = fit.get("evidence")
-        card["message"] = fit.get("message")
     return card
 
 

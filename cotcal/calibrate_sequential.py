@@ -509,7 +509,52 @@ def run_sequential_repose(case, out: Path, runner_settings, *, executor, progres
         verify_chunk=max(20, 10 * workers), confidence=test.confidence,
         max_runs=max_runs, seed=seed)
     evaluate = LiggghtsEvaluator(case, Path(out), runner_settings, executor, progress=progress)
-    return run_sequential(Path(out), evaluate, settings)
+    summary = run_sequential(Path(out), evaluate, settings)
+    return add_case_outputs(case, Path(out), summary)
+
+
+def add_case_outputs(case, out: Path, summary: dict) -> dict:
+    """The paper strategy's output contract on top of the loop's: case provenance, report rows
+    (``cotcal report`` shows them as the "repose test (sequential strategy)" section) and
+    ``material-card.json``."""
+    from cotcal import __version__
+    from cotcal.calibrate_repose import repose_card
+    from cotcal.config import case_hash, case_path
+
+    ver = summary.get("verification") or {}
+    ev = summary.get("evidence") or {}
+    calibrated = summary["status"] in ("verified", "verified_mean_only")
+    params = (summary.get("solution") or {}).get("params")
+    status = {"verified": "calibrated", "verified_mean_only": "calibrated_provisional"}.get(
+        summary["status"], f"not_calibrated ({summary['status']})")
+    verification = {"mean_deg": ver.get("mean"), "sd_deg": ver.get("sd"), "ci_deg": ver.get("ci_deg"),
+                    "confidence": ver.get("confidence"), "n_ok": ver.get("n"),
+                    "rel_error_pct": ver.get("rel_error_pct"), "tolerance_pct": summary["tolerance_pct"],
+                    "outcome": ver.get("outcome")} if ver else None
+    card = repose_card(case, params if calibrated or params else None, status, verification,
+                       strategy="sequential")
+    card["credible_range_5_95"] = summary["family"]["credible_range_5_95"]
+    write_json_atomic(out / "material-card.json", json.loads(json.dumps(card, default=float)))
+    summary.update({
+        "test": "repose", "cotcal_version": __version__, "case": case_path(case),
+        "case_name": case.case.name, "case_hash": case_hash(case), "out_dir": str(out),
+        "material_card": "material-card.json",
+        "report_rows": {
+            "strategy": "sequential (GP surrogate + sequential verification)",
+            "status": summary["status"], "target [°]": summary["target_deg"],
+            "tolerance [%]": summary["tolerance_pct"],
+            "LIGGGHTS runs (by stage)": summary["runs"].get("by_stage"),
+            "replicate scatter (pooled sd) [°]": ev.get("noise_sd_deg"),
+            "runs a confirmation needs at least": ev.get("runs_to_confirm_min"),
+            "solution": params,
+            "verification mean [°]": ver.get("mean"), "verification CI [°]": ver.get("ci_deg"),
+            "verification runs": ver.get("n"), "verification outcome": ver.get("outcome"),
+            "credible range per factor (5–95 %)": {
+                f: f"{lo:.4g} – {hi:.4g}" for f, (lo, hi) in summary["family"]["credible_range_5_95"].items()},
+        },
+    })
+    write_json_atomic(out / "summary.json", json.loads(json.dumps(summary, default=float)))
+    return summary
 
 
 def print_summary(summary: dict, echo) -> None:

@@ -58,12 +58,18 @@ def repose(
     """Calibrate residue–residue restitution, rolling and static friction and SJKR cohesion
     against the measured angle of repose (paper section 2.5, Tables 6–11).
 
-    Writes OUT/<stage>/{runs.csv, points.csv, *.png, summary.json}, OUT/material-card.json and
-    OUT/summary.json; simulations are stored in OUT/runs/<hash>/ and reused on every rerun.
-    Exit status: 0 calibrated; 1 target unreachable inside the admissible ranges (the summary
-    says why, with the evidence) or an incomplete campaign.
+    --strategy paper (default) writes OUT/<stage>/{runs.csv, points.csv, *.png, summary.json};
+    --strategy sequential writes OUT/{runs.csv, sequential.png} (default OUT:
+    campaigns/<case>/repose-sequential). Both write OUT/summary.json and OUT/material-card.json;
+    simulations are stored in OUT/runs/<hash>/ and reused on every rerun (interrupt any time).
+    The single-run scatter of the angle is large for a 12-sphere heap (~11° sd), so both
+    strategies size their verification from the measured scatter; `cotcal report` shows either.
 
-    Example: cotcal calibrate repose cases/cotton.toml --jobs 2
+    Exit status: 0 calibrated; 1 target unreachable inside the admissible ranges, not confirmed
+    within the budget (the summary says why, with the evidence) or an incomplete campaign.
+
+    Examples: cotcal calibrate repose cases/cotton.toml --jobs 2 (≈ 10 min, ~4300 runs)
+              cotcal calibrate repose cases/cotton.toml --strategy sequential (≈ 4 min)
     """
     from cotcal.calibrate_repose import run_calibration
     from cotcal.config import calibrated_overrides, load_case, resolve_executable

@@ -58,7 +58,7 @@ def _runs_line(runs: dict) -> str:
 def stage_summaries(campaign: Path) -> dict[str, dict]:
     """summary.json of every stage present in the campaign directory."""
     found = {}
-    for stage in (*SWEEP_STAGES, "repose", "spread"):
+    for stage in (*SWEEP_STAGES, "repose", "repose-sequential", "spread"):
         summary = _load(campaign / stage / "summary.json")
         if summary is not None:
             found[stage] = summary
@@ -81,6 +81,10 @@ def material_card(case: Case, summaries: dict[str, dict], liggghts_version: str 
                       for name in UNITS}
     validated_on = []
     for stage, summary in summaries.items():
+        if stage == "repose-sequential" and "repose" in summaries:
+            # both strategies present: the card keeps the paper's; the report shows both
+            validated_on.append({"test": stage, "status": summary.get("status", "?")})
+            continue
         for dotted, value in summary.get("calibrated", {}).items():
             pair, _, prop = dotted.rpartition(".")
             a, _, b = pair.partition("-")
@@ -164,7 +168,7 @@ def build_report(case: Case, campaign: Path, liggghts_version: str = "") -> dict
                       f"{e['reference']['deviation_pct_max']:+.1f} %"
                       for n, e in summary.get("setups", {}).items() if "reference" in e],
         })
-    for stage in ("repose", "spread"):
+    for stage in ("repose", "repose-sequential", "spread"):
         if stage in summaries:
             summary = summaries[stage]
             rows = [[str(k), _fmt_value(v)] for k, v in summary.get("report_rows", {}).items()]
@@ -172,7 +176,8 @@ def build_report(case: Case, campaign: Path, liggghts_version: str = "") -> dict
             if summary.get("quick") or timeline.get("quick"):
                 extra.append("QUICK MODE: scaled down for a 2-core machine (fewer replicates); "
                              "`cotcal reproduce --full` (REPRODUCE=full) runs the full protocol")
-            sections.append({"title": f"{stage} test", "header": ["quantity", "value"],
+            title = "repose test (sequential strategy)" if stage == "repose-sequential" else f"{stage} test"
+            sections.append({"title": title, "header": ["quantity", "value"],
                              "rows": rows,
                              "plots": [f"{stage}/{p}" for p in summary.get("plots", {}).values()],
                              "warnings": summary.get("warnings", []),

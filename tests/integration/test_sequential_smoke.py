@@ -45,7 +45,7 @@ def test_a_40_run_budget_stops_as_noise_limited_and_resumes(tmp_path, liggghts_e
 def test_a_loose_tolerance_is_confirmed_by_its_interval(tmp_path, liggghts_executable):
     # ±25 % of 47.46° is within reach of ~a dozen runs at the measured scatter: the whole loop
     # (start, surrogate, sequential verification) on real LIGGGHTS, confirmed by the CI itself
-    out = tmp_path / "seq"
+    out = tmp_path / "repose-sequential"
     argv = ["calibrate", "repose", CASE, "--strategy", "sequential", "--out", str(out),
             "--max-runs", "160", "--replicates", "4", "--tolerance", "25", "--jobs", "2",
             "--no-progress", "--json", "--set", "tests.repose.max_time=2.0"]
@@ -56,3 +56,14 @@ def test_a_loose_tolerance_is_confirmed_by_its_interval(tmp_path, liggghts_execu
     lo, hi = ver["ci_deg"]
     assert ver["outcome"] == "confirmed" and 47.46 * 0.75 <= lo <= hi <= 47.46 * 1.25
     assert set(summary["calibrated"]) == {f"residue-residue.{f}" for f in summary["bounds"]}
+    # the paper strategy's output contract: material card and a report section
+    card = json.loads((out / "material-card.json").read_text())
+    assert card["strategy"] == "sequential" and card["status"] == "calibrated"
+    rr = card["pairs"]["residue-residue"]
+    assert rr["cohesion_energy_density"]["value"] == summary["solution"]["params"]["cohesion_energy_density"]
+    assert set(card["credible_range_5_95"]) == set(summary["bounds"])
+    report = CliRunner().invoke(app, ["report", str(tmp_path), "--case", CASE])
+    assert report.exit_code == 0, report.output
+    md = (tmp_path / "report.md").read_text()
+    assert "## repose test (sequential strategy)" in md and "verification outcome | confirmed" in md
+    assert "repose-sequential/sequential.png" in md
