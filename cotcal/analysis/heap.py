@@ -656,6 +656,12 @@ def plot_repose_audit(
     return path
 
 
+#: Colours of :func:`draw_repose_audit` (matplotlib's tab10 for boundary, fitted points, lines).
+_AUDIT_PALETTE = {"white": (255, 255, 255), "black": (0, 0, 0), "disc": (190, 190, 190),
+                  "band": (110, 110, 110), "boundary": (31, 119, 180), "fitted": (255, 127, 14),
+                  "line": (214, 39, 40)}
+
+
 def draw_repose_audit(
     result: ReposeResult, path: str | os.PathLike, *, title: str | None = None,
     panel_px: tuple[int, int] = (420, 240),
@@ -677,16 +683,19 @@ def draw_repose_audit(
     ncols = min(len(profiles), 2)
     nrows = math.ceil(len(profiles) / ncols)
     header, label = 26, 20
-    canvas = Image.new("RGB", (width * ncols, header + (height + label) * nrows), "white")
+    # a 7-colour palette image: PNG encoding of palette pixels is ~6× faster than of RGB ones
+    canvas = Image.new("P", (width * ncols, header + (height + label) * nrows), 0)
+    canvas.putpalette([c for rgb in _AUDIT_PALETTE.values() for c in rgb])
+    ink = {name: i for i, name in enumerate(_AUDIT_PALETTE)}
     draw = ImageDraw.Draw(canvas)
     draw.text((8, 6), title or f"angle of repose {result.angle_deg:.2f} deg (left {result.left_deg:.2f},"
-              f" right {result.right_deg:.2f})", fill="black", font=font)
+              f" right {result.right_deg:.2f})", fill=ink["black"], font=font)
     for k, (prof, view) in enumerate(zip(profiles, result.per_view, strict=False)):
         x0 = (k % ncols) * width
         y0 = header + (k // ncols) * (height + label)
         name = f"azimuth {prof.azimuth_deg:g} deg"
         draw.text((x0 + 8, y0 + 2), f"{name}: left {view['left_deg']:.1f}, right {view['right_deg']:.1f} deg",
-                  fill="black", font=font)
+                  fill=ink["black"], font=font)
         u_lo = float(np.min(prof.discs[:, 0] - prof.discs[:, 2]))
         u_hi = float(np.max(prof.discs[:, 0] + prof.discs[:, 2]))
         z_lo = prof.base - 0.05 * (prof.apex_top - prof.base)
@@ -701,30 +710,31 @@ def draw_repose_audit(
 
         for u, z, r in prof.discs:
             pu, pz = px(u, z)
-            draw.ellipse((pu - scale * r, pz - scale * r, pu + scale * r, pz + scale * r), fill=(190, 190, 190))
-        for h, colour in ((prof.base, (0, 0, 0)), *((b, (110, 110, 110)) for b in prof.band)):
+            draw.ellipse((pu - scale * r, pz - scale * r, pu + scale * r, pz + scale * r), fill=ink["disc"])
+        _, ph = px(0.0, prof.base)
+        draw.line((x0, ph, x0 + width, ph), fill=ink["black"])
+        for h in prof.band:  # dashed
             _, ph = px(0.0, h)
-            for start in range(x0, x0 + width, 12 if colour != (0, 0, 0) else width):
-                draw.line((start, ph, min(start + (7 if colour != (0, 0, 0) else width), x0 + width), ph),
-                          fill=colour)
+            for start in range(x0, x0 + width, 12):
+                draw.line((start, ph, min(start + 7, x0 + width), ph), fill=ink["band"])
         pa, _ = px(prof.apex_u, 0.0)
         for start in range(int(y0 + label), int(y0 + label + height), 6):
-            draw.line((pa, start, pa, start + 2), fill=(0, 0, 0))
+            draw.line((pa, start, pa, start + 2), fill=ink["black"])
         finite = np.isfinite(prof.top)
         pu, pz = px(prof.u[finite], prof.top[finite])
-        draw.line(list(zip(pu.tolist(), pz.tolist(), strict=True)), fill=(31, 119, 180), width=1)
+        draw.line(list(zip(pu.tolist(), pz.tolist(), strict=True)), fill=ink["boundary"], width=1)
         for mask, fit in ((prof.left_mask, prof.left_fit), (prof.right_mask, prof.right_fit)):
             if not mask.any():
                 continue
             mu, mz = px(prof.u[mask], prof.top[mask])
             for a, b in zip(mu.tolist(), mz.tolist(), strict=True):
-                draw.rectangle((a - 1, b - 1, a + 1, b + 1), fill=(255, 127, 14))
+                draw.rectangle((a - 1, b - 1, a + 1, b + 1), fill=ink["fitted"])
             if fit is not None:
                 uu = prof.u[mask]
                 pad = 0.25 * (uu.max() - uu.min())
                 span = np.array([uu.min() - pad, uu.max() + pad])
                 lu, lz = px(span, fit[0] * span + fit[1])
-                draw.line((lu[0], lz[0], lu[1], lz[1]), fill=(214, 39, 40), width=2)
+                draw.line((lu[0], lz[0], lu[1], lz[1]), fill=ink["line"], width=2)
     path = Path(path)
-    canvas.save(path, optimize=False)
+    canvas.save(path, compress_level=1)
     return path
