@@ -9,7 +9,13 @@ Not part of `make test` (timings are not assertions). Prints a table and writes
    by `xargs -P` at the same parallelism (overhead ratio);
 3. the whole `cotcal run drop` CLI campaign (22 runs, fits, plots, Python start-up) vs its decks
    run bare with `xargs -P 2`;
-4. dump parsing: a 200 k-atom, 2-frame text dump, MB/s and peak memory (one frame).
+4. 6 repose runs (funnel, settle loop, heap silhouettes, audit PNG) vs bare, 2 jobs;
+5. dump parsing: a 200 k-atom, 2-frame text dump, MB/s and peak memory (one frame);
+6. the repose calibration: runs and wall time to a confirmed ±2 % for the sequential strategy
+   (campaign seeds 0–2) and, with BENCH_PAPER=0,1, the paper strategy.
+
+"Bare" LIGGGHTS is started with the same Open MPI singleton settings as cotcal's runner (the
+fair baseline); the default start-up is reported beside it (``*_default_mpi_*``).
 """
 
 from __future__ import annotations
