@@ -98,3 +98,18 @@ def test_one_replicate_per_point_is_refused(tmp_path):
     evaluate, _ = make_evaluator(scale=1.0, noise=1.0)
     with pytest.raises(StatsError, match="replicates"):
         run_sequential(tmp_path, evaluate, SequentialSettings(target=35.0, bounds=BOUNDS, replicates=1))
+
+
+def test_a_verification_capped_before_its_interval_decides_is_only_provisional(tmp_path):
+    # 20 runs at 3° scatter give a ±1.4° interval, wider than the ±0.7° band: the mean may land
+    # inside, but the campaign must not call that confirmed
+    evaluate, _ = make_evaluator(scale=1.0, noise=3.0, seed=1)
+    settings = SequentialSettings(target=35.0, bounds=BOUNDS, n_initial=6, replicates=3, verify_chunk=10,
+                                  max_verify=20, max_runs=300, seed=1)
+    summary = run_sequential(tmp_path, evaluate, settings)
+    assert summary["status"] == "verified_mean_only"
+    ver = summary["verification"]
+    assert ver["outcome"] == "inconclusive" and ver["n"] == 20 and ver["rel_error_pct"] <= 2.0
+    lo, hi = ver["ci_deg"]
+    assert lo < 35 * 0.98 or hi > 35 * 1.02
+    assert "provisional" in summary["warnings"][0] and summary["calibrated"]
