@@ -240,14 +240,17 @@ def run_sequential(out: Path, evaluate: Evaluator, settings: SequentialSettings)
     next_seed = SEED_OFFSET + SEED_STRIDE * settings.seed
     start = time.monotonic()
 
-    def evaluate_rows(stage: str, params: list[dict], copies: int) -> list[dict]:
+    def take_seed() -> int:
         nonlocal next_seed
+        next_seed += 1
+        return next_seed - 1
+
+    def evaluate_rows(stage: str, params: list[dict], copies: int) -> list[dict]:
+        """``copies`` fresh seeds at each parameter set; each set is one design point."""
         rows = []
         for p in params:
             label = f"{stage}-{len({r['point'] for r in runs}) + len(rows) // copies}"
-            for _ in range(copies):
-                rows.append({**p, "stage": stage, "point": label, "replicate": next_seed})
-                next_seed += 1
+            rows += [{**p, "stage": stage, "point": label, "replicate": take_seed()} for _ in range(copies)]
         done = evaluate(stage, rows)
         runs.extend(done)
         return done
@@ -256,11 +259,11 @@ def run_sequential(out: Path, evaluate: Evaluator, settings: SequentialSettings)
         """Chunks of fresh seeds until the interval is inside or outside target ± tol."""
         label = f"verify-{len(verifications)}"
         angles = np.empty(0)
-        outcome = "inconclusive"
+        outcome = "no_budget"
         while len(runs) + settings.verify_chunk <= settings.max_runs:
-            rows = []
-            for _ in range(settings.verify_chunk):
-                rows.append({**params, "stage": "verify", "point": label, "replicate": _take_seed()})
+            outcome = "inconclusive"
+            rows = [{**params, "stage": "verify", "point": label, "replicate": take_seed()}
+                    for _ in range(settings.verify_chunk)]
             runs.extend(done := evaluate("verify", rows))
             new = [d.get(RESPONSE, np.nan) for d in done if d.get("status") == "ok"]
             angles = np.append(angles, np.asarray(new, float))
@@ -287,11 +290,6 @@ def run_sequential(out: Path, evaluate: Evaluator, settings: SequentialSettings)
                   "outcome": outcome, "runs_so_far": len(runs)}
         verifications.append(record)
         return record
-
-    def _take_seed() -> int:
-        nonlocal next_seed
-        next_seed += 1
-        return next_seed - 1
 
     with CampaignLock(out):
         lhs = qmc.LatinHypercube(d=len(FACTORS), seed=settings.seed).random(settings.n_initial)
@@ -352,6 +350,8 @@ def run_sequential(out: Path, evaluate: Evaluator, settings: SequentialSettings)
                 record = verify(params, (float(mean[pick]), float(sd[pick])))
                 if record["outcome"] == "confirmed":
                     status = "verified"
+                    break
+                if record["outcome"] == "no_budget":  # not one verification chunk left
                     break
                 if record["outcome"] == "inconclusive" and math.isfinite(record["mean"]) \
                         and record["rel_error_pct"] <= settings.tolerance_pct:

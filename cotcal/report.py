@@ -173,9 +173,16 @@ def build_report(case: Case, campaign: Path, liggghts_version: str = "") -> dict
             summary = summaries[stage]
             rows = [[str(k), _fmt_value(v)] for k, v in summary.get("report_rows", {}).items()]
             extra = []
-            if summary.get("quick") or timeline.get("quick"):
+            if (summary.get("quick") or timeline.get("quick")) and stage != "repose-sequential":
                 extra.append("QUICK MODE: scaled down for a 2-core machine (fewer replicates); "
                              "`cotcal reproduce --full` (REPRODUCE=full) runs the full protocol")
+                if stage == "repose":
+                    extra.append(
+                        f"repose in quick mode: {summary.get('replicates')} replicates per design point "
+                        f"instead of the case's {case.tests.repose.replicates}: the fitted surface is "
+                        "correspondingly less precise (its level to ~±2° at 6 replicates, against a "
+                        "single-run scatter of ~11°), so the verification may miss ±3 %; "
+                        "`cotcal calibrate repose` (~10 min) is the calibration")
             title = "repose test (sequential strategy)" if stage == "repose-sequential" else f"{stage} test"
             sections.append({"title": title, "header": ["quantity", "value"],
                              "rows": rows,

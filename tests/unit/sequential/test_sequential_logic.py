@@ -113,3 +113,12 @@ def test_a_verification_capped_before_its_interval_decides_is_only_provisional(t
     lo, hi = ver["ci_deg"]
     assert lo < 35 * 0.98 or hi > 35 * 1.02
     assert "provisional" in summary["warnings"][0] and summary["calibrated"]
+
+
+def test_a_budget_too_small_for_one_verification_chunk_ends_instead_of_looping(tmp_path):
+    evaluate, _ = make_evaluator(scale=1.0, noise=0.3, seed=2)
+    settings = SequentialSettings(target=35.0, bounds=BOUNDS, n_initial=6, replicates=3, verify_chunk=8,
+                                  max_runs=6 * 3 + 5, explore_runs=0)
+    summary = run_sequential(tmp_path, evaluate, settings)
+    assert summary["status"] == "budget_exhausted" and summary["runs"]["total"] <= 23
+    assert summary["verifications"][-1]["outcome"] == "no_budget"
