@@ -876,6 +876,13 @@ def run_calibration(case: Case, out: Path, settings=None, *, executor=None, stag
     if not 0 <= seed < 10:  # 10 blocks of SEED_STRIDE stay below the sequential strategy's
         raise ConfigError(f"--seed {seed}: expected 0 … 9 (each campaign seed is a block of "
                           f"{SEED_STRIDE} insertion seeds)")
+    bbd_points = 2 * len(FACTORS) * (len(FACTORS) - 1) + test.center_points
+    if bbd_points * r >= VERIFY_SEED_OFFSET or max(rv, test.max_verify_replicates) >= SEED_STRIDE - VERIFY_SEED_OFFSET:
+        raise ConfigError(
+            f"tests.repose: {r} replicates × {bbd_points} Box–Behnken points or up to "
+            f"{max(rv, test.max_verify_replicates)} verification runs exceed a campaign seed's block "
+            f"of insertion seeds ({VERIFY_SEED_OFFSET} design / {SEED_STRIDE - VERIFY_SEED_OFFSET} "
+            "verification); lower replicates / max_verify_replicates")
     ctx = Context(case, out, evaluate, r, rv, list(dict.fromkeys(early)), plots, seed)
     shash = settings_hash(case, r, rv, seed)
     start = time.monotonic()

@@ -268,3 +268,8 @@ def test_campaign_seed_selects_a_disjoint_set_of_insertion_seeds(case, tmp_path)
     assert s0 == {0, 1, 2} and s1 == {cal.SEED_STRIDE + r for r in (0, 1, 2)}
     with pytest.raises(ConfigError, match="--seed"):
         cal.run_calibration(case, tmp_path / "s2", evaluate=fake(), stage="screen", seed=10)
+
+
+def test_replicates_beyond_a_seed_block_are_refused(case, tmp_path):
+    with pytest.raises(ConfigError, match="block of insertion seeds"):
+        cal.run_calibration(case, tmp_path, evaluate=fake(), replicates=2000)
