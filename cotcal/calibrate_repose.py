@@ -530,7 +530,10 @@ def shared_seed_effect(runs: pd.DataFrame, by: str) -> dict:
     ok = runs[runs["status"] == "ok"].copy()
     ok["angle"] = pd.to_numeric(ok[RESPONSE], errors="coerce")
     table = ok.pivot_table(index=by, columns="replicate", values="angle", aggfunc="first")
-    table = table.dropna(axis=1, thresh=max(2, int(0.8 * len(table)))).dropna(axis=0)
+    # complete cells only: drop the seeds with a failed run (every setting kept); if that leaves
+    # too few seeds, drop the settings with a failure instead
+    by_seed = table.dropna(axis=1)
+    table = by_seed if by_seed.shape[1] >= 3 else table.dropna(axis=0)
     n_set, n_seed = table.shape
     if n_set < 3 or n_seed < 3:
         return {"icc": math.nan, "n_groups": int(n_set), "n_seeds": int(n_seed)}

@@ -273,3 +273,12 @@ def test_campaign_seed_selects_a_disjoint_set_of_insertion_seeds(case, tmp_path)
 def test_replicates_beyond_a_seed_block_are_refused(case, tmp_path):
     with pytest.raises(ConfigError, match="block of insertion seeds"):
         cal.run_calibration(case, tmp_path, evaluate=fake(), replicates=2000)
+
+
+def test_shared_seed_effect_drops_a_seed_with_a_failed_run_not_the_setting():
+    rng = np.random.default_rng(4)
+    rows = [{"step": s, "replicate": r, "status": "ok", cal.RESPONSE: 40 + s + rng.normal(0, 5)}
+            for s in range(3) for r in range(8)]
+    rows[5] = {**rows[5], "status": "failed", cal.RESPONSE: math.nan}
+    out = cal.shared_seed_effect(pd.DataFrame(rows), "step")
+    assert out["n_groups"] == 3 and out["n_seeds"] == 7 and math.isfinite(out["icc"])
