@@ -190,7 +190,8 @@ def run(
             emit_json(summary)
         else:
             module.print_summary(summary, typer.echo)
-        if summary.get("runs", {}).get("failed") or summary.get("status") != "ok":
+        failed_matter = getattr(module, "FAILED_RUNS_ARE_ERRORS", True)
+        if (failed_matter and summary.get("runs", {}).get("failed")) or summary.get("status") != "ok":
             raise typer.Exit(1)
         return
     if json_out:

@@ -56,6 +56,10 @@ RESPONSES = ("repose_angle_deg", "left_deg", "right_deg", "retained_in_funnel", 
              "n_on_plate")
 #: A particle faster than this (m/s) at any thermo output means the contacts blew apart.
 BLOWUP_SPEED = 20.0
+#: The screening deliberately runs cohesion values past the usable range (their sinking runs
+#: locate the ceiling), so failed runs alone do not make ``cotcal run repose`` exit 1: the
+#: campaign's status does.
+FAILED_RUNS_ARE_ERRORS = False
 
 
 @dataclass(frozen=True)

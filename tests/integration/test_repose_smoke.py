@@ -94,3 +94,6 @@ def test_smoke_campaign_runs_every_stage_and_resumes(tmp_path, liggghts_executab
                                    "--no-progress", "--json", *SMOKE_SET,
                                    "--set", "tests.repose.replicates=1"])
     assert json.loads(run.stdout)["runs"]["run_now"] == 0, run.output
+    # ... and exits as `calibrate` does: by the campaign's status, not because screening runs past
+    # the cohesion ceiling failed (they are meant to)
+    assert run.exit_code == result.exit_code == (0 if summary["status"] == "ok" else 1)
