@@ -15,8 +15,9 @@ answer is, and the replicate scatter (sd ~11° for the 12-sphere heap) is modell
    within the tolerance (or the exploration budget is spent), a *sequential verification* runs
    there in chunks of ``verify_chunk`` fresh seeds and stops as soon as the confidence interval of
    the mean lies inside target ± tolerance (confirmed) or outside target ± tolerance/2 (rejected:
-   confirming a point that far off would cost 4× the runs; those runs join the data as one
-   precise point and the loop goes on);
+   confirming a point that far off would cost 4× the runs), or as soon as either decision would
+   take more than ``max_verify`` runs (futile); the runs of a rejected or futile verification
+   join the data as one precise point and the loop goes on;
 4. if even the optimistic bound max μ + 2σ over the box stays below the target (or min μ − 2σ
    above it), the target is declared unreachable with that evidence — parameters are never pushed
    past the case's physical box. If the budget left cannot confirm any mean at the measured
@@ -214,6 +215,22 @@ def interval(angles: np.ndarray, confidence: float) -> tuple[float, float, float
     return mean, mean - half, mean + half
 
 
+def runs_to_decide(angles: np.ndarray, target: float, tol: float, confidence: float) -> float:
+    """Runs at which the interval of this mean would be inside target ± tol (confirm) or outside
+    target ± tol/2 (reject), at the present mean and sd; the smaller of the two."""
+    from scipy.stats import norm
+
+    z = float(norm.ppf(0.5 + confidence / 2))
+    off = abs(float(np.mean(angles)) - target)
+    sd = float(np.std(angles, ddof=1))
+    needed = math.inf
+    if off < tol:
+        needed = min(needed, (z * sd / (tol - off)) ** 2)
+    if off > tol / 2:
+        needed = min(needed, (z * sd / (off - tol / 2)) ** 2)
+    return needed
+
+
 def run_sequential(out: Path, evaluate: Evaluator, settings: SequentialSettings) -> dict:
     """Run the loop in ``out`` (resumable: every run goes through the point store)."""
     from scipy.stats import qmc
@@ -280,6 +297,13 @@ def run_sequential(out: Path, evaluate: Evaluator, settings: SequentialSettings)
                 outcome = "rejected"
                 break
             if angles.size >= settings.max_verify:
+                break
+            # futile: a mean this far from both decisions needs more runs than the cap allows to
+            # reach either (e.g. 0.7° off with a ±0.95° band: ~8000 runs); stop and let the
+            # surrogate use this precise point instead
+            if angles.size >= 4 * settings.verify_chunk and \
+                    runs_to_decide(angles, target, tol, settings.confidence) > settings.max_verify:
+                outcome = "futile"
                 break
         mean, lo, hi = interval(angles, settings.confidence) if angles.size else (math.nan,) * 3
         record = {"params": params, "predicted": predicted[0], "predicted_sd": predicted[1],
