@@ -68,8 +68,8 @@ def repose(
     Exit status: 0 calibrated; 1 target unreachable inside the admissible ranges, not confirmed
     within the budget (the summary says why, with the evidence) or an incomplete campaign.
 
-    Examples: cotcal calibrate repose cases/cotton.toml --jobs 2 (≈ 10 min, ~4300 runs)
-              cotcal calibrate repose cases/cotton.toml --strategy sequential (≈ 4 min)
+    Examples: cotcal calibrate repose cases/cotton.toml --jobs 2 (≈ 6 min, ~4200 runs)
+              cotcal calibrate repose cases/cotton.toml --strategy sequential (≈ 2–4 min)
     """
     from cotcal.calibrate_repose import run_calibration
     from cotcal.config import calibrated_overrides, load_case, resolve_executable

@@ -122,7 +122,7 @@ def dump_throughput() -> dict:
 
 def calibration_strategies(exe: str) -> dict:
     """LIGGGHTS runs and wall time to a verified angle within 2 % of the target: the sequential
-    strategy over 3 campaign seeds; the paper strategy only with BENCH_PAPER=<seeds>, e.g. 0,1.
+    strategy over 3 campaign seeds; the paper strategy only with BENCH_PAPER=<seeds>, e.g. 0,1 (~6 min each).
 
     "Verified" means the verification's 95 % interval lies inside target ± 2 % (sequential), or
     for the paper strategy its verification mean and interval are reported against the same band.
@@ -130,7 +130,7 @@ def calibration_strategies(exe: str) -> dict:
     out: dict = {}
     cotcal = str(ROOT / ".venv" / "bin" / "cotcal")
     runs = [("sequential", s, ["--strategy", "sequential", "--seed", str(s)]) for s in (0, 1, 2)]
-    # BENCH_PAPER=0,1: the paper strategy for those campaign seeds (~9.5 min each on 2 cores)
+    # BENCH_PAPER=0,1: the paper strategy for those campaign seeds (~6 min each on 2 cores)
     for seed in filter(None, os.environ.get("BENCH_PAPER", "").split(",")):
         runs.append(("paper", int(seed), ["--strategy", "paper", "--seed", seed]))
     for strategy, seed, extra in runs:
