@@ -93,3 +93,14 @@ def test_each_run_gets_a_private_tmpdir(tmp_path):
     assert record.completed, record.reason
     private = (run_dir / "tmpdir.txt").read_text()
     assert "cotcal-mpi-" in private and not os.path.exists(private)
+
+
+def test_single_rank_runs_get_the_fast_singleton_mpi_settings_unless_already_set():
+    from cotcal.runner import SINGLETON_MPI_ENV, launch_env
+
+    env = launch_env(RunnerSettings(executable="liggghts"), "/tmp/x", base={"PATH": "/bin"})
+    assert env["TMPDIR"] == "/tmp/x" and all(env[k] == v for k, v in SINGLETON_MPI_ENV.items())
+    mine = launch_env(RunnerSettings(executable="liggghts"), "/tmp/x", base={"OMPI_MCA_pml": "ucx"})
+    assert mine["OMPI_MCA_pml"] == "ucx"  # a cluster's own choice wins
+    ranks = launch_env(RunnerSettings(executable="liggghts", mpi_ranks=4), "/tmp/x", base={})
+    assert not set(SINGLETON_MPI_ENV) & set(ranks)  # mpirun launches are left alone
