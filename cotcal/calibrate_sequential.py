@@ -204,15 +204,10 @@ def consistent_family(surrogate: Surrogate, candidates: np.ndarray, settings: Se
 
 
 def interval(angles: np.ndarray, confidence: float) -> tuple[float, float, float]:
-    """Mean and the two-sided t confidence interval of a replicate set."""
-    from scipy.stats import t as student_t
+    """Mean and the two-sided t confidence interval of a replicate set (NaN bounds below 2 runs)."""
+    from cotcal.calibrate_repose import confidence_interval
 
-    mean = float(np.mean(angles))
-    if angles.size < 2:
-        return mean, -math.inf, math.inf
-    half = float(student_t.ppf(0.5 + confidence / 2, angles.size - 1) * np.std(angles, ddof=1)
-                 / math.sqrt(angles.size))
-    return mean, mean - half, mean + half
+    return (float(np.mean(angles)), *confidence_interval(angles, confidence))
 
 
 def runs_to_decide(angles: np.ndarray, target: float, tol: float, confidence: float) -> float:
