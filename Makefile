@@ -3,32 +3,49 @@ SHELL := /bin/bash
 VENV  := .venv
 PY    := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
+# The environment is uv.lock, installed exactly (`uv sync --frozen`); `make lock` refreshes it.
+UV_VERSION := 0.13.8
+UV    := .uv/bin/uv
+export UV_PROJECT_ENVIRONMENT := $(abspath $(VENV))
+export UV_PYTHON_DOWNLOADS := never
+# Test workers: one per core; tests that start LIGGGHTS share the cores through tests/cores.py.
+TEST_JOBS ?= $(shell nproc 2>/dev/null || echo 2)
 CASE  ?= cases/cotton.toml
 OUT   ?= campaigns/cotton
 
-.PHONY: setup test bench lint calibrate reproduce clean
+.PHONY: setup test bench lint lock audit-tolerances calibrate reproduce clean
 
 setup: $(STAMP)
 
-$(STAMP): pyproject.toml
+$(UV):
+	python3 -m venv .uv && .uv/bin/python -m pip install -q --disable-pip-version-check uv==$(UV_VERSION)
+
+$(STAMP): pyproject.toml uv.lock | $(UV)
 	@command -v liggghts >/dev/null 2>&1 || { \
 	  echo "installing LIGGGHTS (Debian package liggghts)"; \
 	  $(if $(filter 0,$(shell id -u)),,sudo) apt-get update -qq && \
 	  $(if $(filter 0,$(shell id -u)),,sudo) env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq liggghts; }
-	@test -x $(PY) || python3 -m venv $(VENV)
-	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e '.[test,dask]'
+	$(UV) sync --frozen --extra test --extra dask --python python3
 	@touch $(STAMP)
+
+# Refresh the lock to the newest releases, then run the suite on it before committing uv.lock.
+lock: $(UV)
+	$(UV) lock --upgrade --python python3
+	$(MAKE) test
 
 test: setup
 	$(VENV)/bin/ruff check cotcal tests
-	$(PY) -m pytest -q tests
+	$(PY) -m pytest -q -n $(TEST_JOBS) --durations=10 tests
 
 bench: setup
 	$(PY) tests/bench/run_bench.py
 
 lint: setup
 	$(VENV)/bin/ruff check cotcal tests
+
+# Comparisons whose verdict hangs on the last bits (a difference within 1e-7 of its tolerance).
+audit-tolerances: setup
+	$(PY) -m pytest -q -p tests.tolerance_audit -m 'not liggghts' tests
 
 # REPRODUCE=quick (default): spread validation scaled down and labelled; REPRODUCE=full: hours.
 REPRODUCE ?= quick
@@ -39,4 +56,4 @@ calibrate: setup
 	$(VENV)/bin/cotcal run drop $(CASE) --out $(OUT)/drop
 
 clean:
-	rm -rf $(VENV) campaigns .pytest_cache
+	rm -rf $(VENV) .uv campaigns .pytest_cache

@@ -12,11 +12,13 @@ import os
 import shutil
 import signal
 import subprocess
+import tempfile
 import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from cotcal.core_slots import core_slots
 from cotcal.parsers.log import LogData, parse_log
 
 DECK_NAME = "in.liggghts"
@@ -136,9 +138,13 @@ MPI_STARTUP_FAILURES = ("ompi_rte_init failed", "Unable to start a daemon", "ORT
 
 
 def _run_once(run_dir: Path, settings: RunnerSettings) -> RunRecord:
-    import tempfile
-
     argv = build_argv(settings)
+    with core_slots(settings.mpi_ranks):
+        return _run_in_slot(run_dir, settings, argv)
+
+
+def _run_in_slot(run_dir: Path, settings: RunnerSettings, argv: list[str]) -> RunRecord:
+    # Wall time and the time-out start once the cores are ours, not while waiting for them.
     start = time.monotonic()
     with open(run_dir / "stdout.txt", "wb") as out, open(run_dir / "stderr.txt", "wb") as err, \
             tempfile.TemporaryDirectory(prefix="cotcal-mpi-") as session_tmp:

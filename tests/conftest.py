@@ -5,13 +5,33 @@ from __future__ import annotations
 import os
 import shutil
 import sys
+import tempfile
 from pathlib import Path
 
 import pytest
 
+from cotcal.core_slots import SLOTS_DIR_ENV
+
 ROOT = Path(__file__).resolve().parent.parent
 DATA = ROOT / "tests" / "data"
 FAKE = ROOT / "tests" / "fake_liggghts.py"
+
+
+def pytest_configure(config) -> None:
+    """Test workers (pytest-xdist) share the cores: every LIGGGHTS process of every worker takes a
+    slot (cotcal.core_slots), so tests at ``--jobs 2`` on two workers never run four at once.
+    Set here, in the controller, before the workers start; they and their children inherit it."""
+    if hasattr(config, "workerinput") or os.environ.get(SLOTS_DIR_ENV):
+        return
+    config._cotcal_slots = tempfile.TemporaryDirectory(prefix="cotcal-test-slots-")
+    os.environ[SLOTS_DIR_ENV] = config._cotcal_slots.name
+
+
+def pytest_unconfigure(config) -> None:
+    slots = getattr(config, "_cotcal_slots", None)
+    if slots is not None:
+        os.environ.pop(SLOTS_DIR_ENV, None)
+        slots.cleanup()
 
 
 @pytest.fixture(scope="session")

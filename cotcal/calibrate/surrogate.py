@@ -4,6 +4,7 @@ the means, each with noise σ²/n), LCB batches with kriging-believer fantasies,
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -70,6 +71,20 @@ def group_points(runs: list[dict], bounds) -> PointData:
                      np.array([y.var(ddof=1) if y.size > 1 else np.nan for y in ys]))
 
 
+@functools.cache
+def _blas_controller():
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController()
+
+
+def one_blas_thread():
+    """A context with BLAS on one thread. The GP's matrices are tens of points across: a second
+    BLAS thread costs more than it gives (a sequential unit campaign: 21 s → 14 s), and the cores
+    belong to the LIGGGHTS runs beside it. Built once (probing the libraries takes ~5 ms)."""
+    return _blas_controller().limit(limits=1, user_api="blas")
+
+
 class Surrogate:
     """GP on the unit cube over point means: Matérn-5/2 (ARD) × constant, each mean with its own
     noise variance (``noise_var``, deg²) plus a small fitted white term for lack of fit."""
@@ -95,7 +110,7 @@ class Surrogate:
         self.gp = GaussianProcessRegressor(kernel=kernel, alpha=np.asarray(noise_var, float) / scale**2,
                                            normalize_y=True, n_restarts_optimizer=2,
                                            random_state=seed, optimizer=optimizer)
-        with warnings.catch_warnings():
+        with warnings.catch_warnings(), one_blas_thread():
             # a factor with no effect drives its length scale to the bound: informative, not a fault
             warnings.simplefilter("ignore", ConvergenceWarning)
             self.gp.fit(x, y)
@@ -103,7 +118,8 @@ class Surrogate:
 
     def predict(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Mean response and the sd of the *mean* (the white lack-of-fit term removed), degrees."""
-        mean, sd = self.gp.predict(x, return_std=True)
+        with one_blas_thread():
+            mean, sd = self.gp.predict(x, return_std=True)
         return mean, np.sqrt(np.maximum(sd**2 - self.white_sd**2, 1e-12))
 
     @property

@@ -146,6 +146,9 @@ CHECKS = [  # the test's checks on itself, at the one condition, 2 seeds each
     "overrides={'pairs.residue-residue.cohesion_energy_density'=0.0}}]",
     "tests.spread.modulus_check.condition=c25_15",
     "tests.spread.modulus_check.replicates=2",
+    # half as stiff as the case's check (E 3.7e7 instead of 1e8 Pa): the smaller time step costs
+    # 1.9x the steps instead of 3.2x; the contract under test is the same
+    "tests.spread.modulus_check.stalk_youngs_modulus_scale=0.02",
 ]
 
 
@@ -188,10 +191,10 @@ def test_campaign_output_contract(liggghts_executable, tmp_path):
     assert sens["reference"]["n"] == 2 and sens["complete"]
     assert sens["discriminates"] == variant["moves"]
     mod = summary["modulus_check"]
-    assert mod["complete"] and mod["stiff_scale"] == 0.053763
+    assert mod["complete"] and mod["stiff_scale"] == 0.02
     assert mod["eta_difference"]["n_pairs"] == 2 and mod["layers_difference"]["n_pairs"] == 2
     stiff = frame[frame["check"] == "modulus"]
-    assert (stiff["stalk_E_scale"] == 0.053763).all()
+    assert (stiff["stalk_E_scale"] == 0.02).all()
     assert summary["validation"]["discriminates"] == sens["discriminates"]
     assert all((tmp_path / p).exists() for p in summary["plots"].values())
     if summary["top_views"]:  # one per condition in the report

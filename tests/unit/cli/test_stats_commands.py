@@ -13,6 +13,7 @@ from cotcal.cli.invert import invert_app
 from cotcal.cli.tables import parse_levels
 from cotcal.errors import ConfigError
 from cotcal.stats.table import read_table
+from tests.printed import assert_printed
 
 PAPER = Path(__file__).resolve().parents[2] / "data" / "paper"
 TABLE3 = str(PAPER / "table3_restitution.csv")
@@ -48,8 +49,8 @@ def invoke_error(app, args):
 def test_fit_curve_json():
     payload = invoke_json(fit_app, ["curve", TABLE3, "--x", "e_pair1", "--y", "h1_mm"])
     assert list(payload["coefficients"]) == ["1", "e_pair1", "e_pair1^2"]
-    assert payload["coefficients"]["e_pair1^2"] == pytest.approx(-189.773, abs=5e-4)
-    assert payload["r2"] == pytest.approx(0.9956, abs=5e-5)
+    assert_printed(payload["coefficients"]["e_pair1^2"], "-189.773")
+    assert_printed(payload["r2"], "0.9956")
     assert payload["x_range"] == [0.25, 0.34]
 
 
@@ -107,7 +108,7 @@ def test_fit_rsm_json_keys_and_values():
     sources = [row["source"] for row in payload["anova"]]
     assert sources[0] == "Model" and sources[-3:] == ["Lack of Fit", "Pure Error", "Cor Total"]
     assert payload["anova"][-1]["ms"] is None  # NaN -> null
-    assert payload["r2"] == pytest.approx(0.9481, abs=5e-5)
+    assert_printed(payload["r2"], "0.9481")
 
 
 def test_fit_rsm_plots(tmp_path):

@@ -10,6 +10,7 @@ import pytest
 from cotcal.stats.anova import ANOVA_COLUMNS, anova_table, pure_error
 from cotcal.stats.rsm import fit_quadratic
 from cotcal.stats.table import read_table
+from tests.printed import assert_printed
 
 PAPER = Path(__file__).resolve().parents[2] / "data" / "paper"
 FACTORS = ["X1", "X2", "X3", "X4"]
@@ -29,10 +30,6 @@ def printed_rows():
     return list(csv.DictReader(lines))
 
 
-def assert_printed(value: float, printed: str) -> None:
-    decimals = len(printed.split(".")[1]) if "." in printed else 0
-    tolerance = 0.5 * 10.0 ** (-decimals) + 1e-12
-    assert abs(value - float(printed)) <= tolerance, f"{value!r} does not round to {printed}"
 
 
 @pytest.fixture(scope="module")

@@ -14,15 +14,11 @@ import pytest
 from cotcal.errors import StatsError
 from cotcal.stats.curve import fit_polynomial, invert_curve
 from cotcal.stats.table import read_table
+from tests.printed import assert_printed
 
 PAPER = Path(__file__).resolve().parents[2] / "data" / "paper"
 
 
-def assert_printed(value: float, printed: str) -> None:
-    """``value`` rounds to the printed number (tolerance: half a unit in its last digit)."""
-    decimals = len(printed.split(".")[1]) if "." in printed else 0
-    tolerance = 0.5 * 10.0 ** (-decimals) + 1e-12
-    assert abs(value - float(printed)) <= tolerance, f"{value!r} does not round to {printed}"
 
 
 # (table, x, y, printed (a2, a1, a0), printed R2, measured y, printed x at the measured y)
@@ -76,7 +72,7 @@ def test_eq14_table5_pair2_fit_and_inversion():
     x, y = load("table5_rolling_friction.csv", "mur_pair2", "L2_mm")
     fit = fit_polynomial(x, y)
     np.testing.assert_allclose(fit.coefficients, [-19.34908, 1721.48232, -7487.37374], rtol=1e-6)
-    assert fit.r2 == pytest.approx(0.98424, abs=5e-5)
+    assert_printed(fit.r2, "0.98424")
     inversion = invert_curve(fit, 66.75)
     assert_printed(inversion.x, "0.156")
     assert not inversion.extrapolated

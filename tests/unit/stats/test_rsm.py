@@ -24,6 +24,7 @@ from cotcal.errors import ConfigError, StatsError
 from cotcal.stats.anova import anova_table
 from cotcal.stats.rsm import fit_quadratic, quadratic_terms
 from cotcal.stats.table import read_table
+from tests.printed import assert_printed
 
 PAPER = Path(__file__).resolve().parents[2] / "data" / "paper"
 FACTORS = ["X1", "X2", "X3", "X4"]
@@ -35,11 +36,6 @@ TABLE9_CODING = {  # level -1, level +1 as printed in Table 9
 }
 
 
-def assert_printed(value: float, printed: str) -> None:
-    """``value`` rounds to the printed number (tolerance: half a unit in its last digit)."""
-    decimals = len(printed.split(".")[1]) if "." in printed else 0
-    tolerance = 0.5 * 10.0 ** (-decimals) + 1e-12
-    assert abs(value - float(printed)) <= tolerance, f"{value!r} does not round to {printed}"
 
 
 @pytest.fixture(scope="module")
@@ -76,7 +72,7 @@ def test_eq16_x4_squared_disagrees_with_table10(fit):
     # Printed Eq. (16): -2.26 X4^2.  Table 10 gives -2.6232 (difference -0.363; looks like
     # transposed digits).  Table 11 sides with the table: its X4^2 SS (44.64) follows from
     # b = -2.6232 (SS = b^2 / [(X'X)^-1]_jj); b = -2.26 would give SS = 33.1.
-    assert fit.coefficients["X4^2"] == pytest.approx(-2.6232, abs=5e-5)
+    assert_printed(fit.coefficients["X4^2"], "-2.6232")  # a tie: -2.62325
     table = anova_table(fit).set_index("source")
     assert table.loc["X4^2", "ss"] == pytest.approx(44.64, abs=0.005)
     ss_if_printed = table.loc["X4^2", "ss"] * (2.26 / 2.6232) ** 2
