@@ -141,9 +141,11 @@ def _open(path: Path) -> BinaryIO:
 def iter_dump(path: str | os.PathLike, *, warnings: list[str] | None = None) -> Iterator[Snapshot]:
     """Stream the frames of a dump file one at a time.
 
-    Memory is bounded by one frame: the header is read line by line, then exactly
-    ``NUMBER OF ATOMS`` lines are read and converted in bulk by :func:`numpy.loadtxt`
-    (about 140 MB/s on one core). ``*.gz`` files are read through :mod:`gzip`.
+    Memory is bounded by one frame: the header is read line by line, then the
+    ``NUMBER OF ATOMS`` lines are read in a few large chunks and converted in bulk by
+    pandas' C parser (about 4x :func:`numpy.loadtxt`; np.loadtxt still takes blocks under
+    64 KiB and those pandas refuses, e.g. with ``nan``). ``*.gz`` files are read through
+    :mod:`gzip`.
 
     Parameters
     ----------
@@ -261,7 +263,7 @@ def read_last_frame(path: str | os.PathLike) -> tuple[Snapshot, list[str]]:
                     "using the frame before it", f"using timestep {frame.timestep}"
                 )
             else:
-                rest = stream.read(256)
+                rest = reader.read_rest(256)
                 if rest.strip():
                     first = rest.lstrip().splitlines()[0]
                     warnings.append(

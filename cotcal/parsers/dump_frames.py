@@ -5,7 +5,8 @@
 
 from __future__ import annotations
 
-import itertools
+import csv
+import io
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from typing import BinaryIO
@@ -140,17 +141,56 @@ class _FrameReader:
         self.lineno = first_line - 1  # number of the last line read
         self.where = where  # e.g. " (frame starting at byte 1234)" when line numbers are unknown
         self._pushback: list[bytes] = []
+        # bytes read from the stream past the last atom block; lines are served from here first
+        self._ahead = b""
+        self._ahead_pos = 0
         self.complete_frames = 0
 
     # -- low-level line access
     def _readline(self) -> bytes:
         if self._pushback:
             line = self._pushback.pop()
+        elif self._ahead_pos < len(self._ahead):
+            start = self._ahead_pos
+            end = self._ahead.find(b"\n", start) + 1
+            if end:
+                line, self._ahead_pos = self._ahead[start:end], end
+            else:
+                line = self._ahead[start:] + self.stream.readline()
+                self._ahead, self._ahead_pos = b"", 0
         else:
             line = self.stream.readline()
         if line:
             self.lineno += 1
         return line
+
+    def read_rest(self, size: int) -> bytes:
+        """Up to ``size`` bytes that follow the last line read (consumes them)."""
+        rest = b"".join(reversed(self._pushback)) + self._ahead[self._ahead_pos :]
+        self._pushback, self._ahead, self._ahead_pos = [], b"", 0
+        if len(rest) < size:
+            rest += self.stream.read(size - len(rest))
+        return rest[:size]
+
+    def _read_lines(self, count: int) -> tuple[bytes, int]:
+        """The next ``count`` lines as one bytes object, and its number of newlines (fewer
+        only at the end of the file). Reads a few chunks sized from the mean line length so
+        far (98 % of it, so that a small last chunk holds the end); keeps what follows."""
+        chunks = [self._ahead[self._ahead_pos :]]
+        before_last, have, size = 0, _newlines(chunks[0]), len(chunks[0])
+        self._ahead, self._ahead_pos = b"", 0
+        while have < count:
+            want = (count - have) * size * 49 // (50 * have) if have else 1 << 16
+            chunks.append(self.stream.read(max(want, 1 << 12)))
+            if not chunks[-1]:
+                break
+            before_last, have, size = have, have + _newlines(chunks[-1]), size + len(chunks[-1])
+        if have > count or (have == count and not chunks[-1].endswith(b"\n")):
+            last = np.frombuffer(chunks[-1], np.uint8)  # runs past the block: cut after its end
+            cut = int(np.flatnonzero(last == 10)[count - before_last - 1]) + 1 if count else 0
+            chunks[-1], self._ahead, have = chunks[-1][:cut], chunks[-1][cut:], count
+            del last
+        return b"".join(chunks), have
 
     def _unread(self, line: bytes) -> None:
         self._pushback.append(line)
@@ -173,7 +213,7 @@ class _FrameReader:
         return line
 
     def _at_eof(self) -> bool:
-        if self._pushback:
+        if self._pushback or self._ahead_pos < len(self._ahead):
             return False
         peek = getattr(self.stream, "peek", None)
         if peek is not None:
@@ -305,17 +345,16 @@ class _FrameReader:
         dupes = sorted({c for c in columns if columns.count(c) > 1})
         if dupes:
             raise self._error(f"duplicate column name(s) in 'ITEM: ATOMS': {' '.join(dupes)}")
-        if self._pushback:  # cannot happen after an ITEM: line, but keep islice honest
+        if self._pushback:  # cannot happen after an ITEM: line, but keep the order honest
             raise self._error("internal error: pending lines before the atom block")
-        lines = list(itertools.islice(self.stream, n_atoms))
+        block, complete = self._read_lines(n_atoms)
         ncols = len(columns)
         # LAMMPS/LIGGGHTS end every line with a newline: a last line without one was cut
         # while being written (its last number may be incomplete), so the frame is truncated.
-        if len(lines) < n_atoms or (lines and not lines[-1].endswith(b"\n")):
-            complete = len(lines) - (0 if not lines or lines[-1].endswith(b"\n") else 1)
+        if complete < n_atoms:
             detail = (
                 " (the last line has no newline: cut while being written?)"
-                if lines and not lines[-1].endswith(b"\n")
+                if block and not block.endswith(b"\n")
                 else ""
             )
             raise _Truncated(
@@ -323,19 +362,19 @@ class _FrameReader:
                 f"{complete} complete{detail}",
                 timestep,
             )
-        if n_atoms == 0:
-            array = np.empty((0, ncols))
-        else:
+        by_column = _columns_fast(block, n_atoms, ncols) if n_atoms else np.empty((ncols, 0))
+        lines = None if by_column is not None else [ln + b"\n" for ln in block.split(b"\n")[:-1]]
+        del block  # free the text before the column copy: peak memory is about one frame
+        if lines is not None:  # unusual data (nan, bad lines): numpy's parser and its errors
             try:
                 array = np.loadtxt(lines, dtype=np.float64, comments=None, ndmin=2)
             except ValueError as err:
                 raise self._atom_block_error(lines, header_line, timestep, ncols, err) from None
-        if array.shape != (n_atoms, ncols):
-            raise self._atom_block_error(lines, header_line, timestep, ncols, None)
-        self.lineno += len(lines)
-        del lines  # free the text before the column copy: peak memory is about one frame
-        by_column = np.ascontiguousarray(array.T)
-        del array
+            if array.shape != (n_atoms, ncols):
+                raise self._atom_block_error(lines, header_line, timestep, ncols, None)
+            del lines
+            by_column = np.ascontiguousarray(array.T)
+        self.lineno += n_atoms
         data: dict[str, np.ndarray] = {}
         for index, name in enumerate(columns):
             col = by_column[index]
@@ -376,6 +415,49 @@ class _FrameReader:
                     )
         detail = f" ({err})" if err is not None else ""
         return ParseError(f"{self.source}: malformed atom block at timestep {timestep}{detail}")
+
+
+#: Smaller atom blocks go to ``np.loadtxt``: ``read_csv`` costs ~1 ms a call, the time
+#: ``np.loadtxt`` takes for ~300 lines; past ~1000 lines (64 KiB) pandas is faster.
+_FAST_MIN_BYTES = 1 << 16
+#: pandas' C parser, strict: every token a float (no NA strings, quotes or comments), so it
+#: succeeds only where ``np.loadtxt`` gives the same array. ``sep=r"\s+"`` is pandas' C
+#: whitespace tokenizer (not the regex engine); one space, as LAMMPS writes, is ~1.5x faster.
+_READ_CSV = dict(
+    sep=r"\s+", engine="c", header=None, index_col=False, dtype=np.float64,
+    na_filter=False, quoting=csv.QUOTE_NONE, comment=None,
+)
+
+
+def _columns_fast(block: bytes, n_atoms: int, ncols: int) -> list[np.ndarray] | None:
+    """The atom block as ``ncols`` float64 arrays of shape (n_atoms,), or None.
+
+    Tries values separated by one space (an extra last column takes the empty field of a
+    trailing space, as LIGGGHTS writes; it must be empty), then any whitespace. None for
+    a small block, or where both refuse the block or give another shape (ragged or
+    non-numeric lines, ``nan``, which pandas does not read as a float): the caller then
+    takes :func:`numpy.loadtxt`'s path, which gives the values or the precise error.
+    """
+    if len(block) < _FAST_MIN_BYTES:
+        return None
+    import pandas as pd  # the parsers are imported by light commands; pandas only when read
+
+    one_space = dict(_READ_CSV, sep=" ", names=range(ncols + 1), na_filter=True,
+                     keep_default_na=False, na_values={ncols: [""]})
+    for options in (one_space, _READ_CSV):
+        try:
+            frame = pd.read_csv(io.BytesIO(block), **options)
+        except ValueError:  # ParserError, EmptyDataError, UnicodeDecodeError, bad float
+            continue
+        if frame.shape[1] > ncols and not frame.pop(ncols).isna().all():
+            continue  # a value after the last column
+        if frame.shape == (n_atoms, ncols):
+            return [frame[name].to_numpy(dtype=np.float64) for name in frame.columns]
+    return None
+
+
+def _newlines(data: bytes) -> int:
+    return int(np.count_nonzero(np.frombuffer(data, np.uint8) == 10))  # 3x bytes.count
 
 
 def _show(line: bytes, limit: int = 80) -> str:

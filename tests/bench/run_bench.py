@@ -12,7 +12,8 @@ in the current directory.
    run bare with `xargs -P 2`;
 4. 12 repose runs (funnel, settle loop, heap silhouettes, audit PNG) vs bare, 1 and 2 jobs (the
    per-run ratio), and without the audit PNG;
-5. dump parsing: a 200 k-atom, 2-frame text dump, MB/s and peak memory (one frame);
+5. dump parsing: a 200 k-atom, 2-frame text dump, MB/s and peak memory (one frame), beside
+   np.loadtxt on the same atom block and the peer's reader (BENCH_PEER_READER) or its estimate;
 6. the repose calibration of every case in CALIBRATION_CASES (cotton, sesbania): runs and wall
    time to a confirmed ±2 % for the sequential strategy (campaign seeds 0–2) and the paper
    strategy (seed 0 where affordable; BENCH_PAPER=0,1 adds cotton's), then the twin-recovery
@@ -24,14 +25,18 @@ fair baseline); the default start-up is reported beside it (``*_default_mpi_*``)
 
 from __future__ import annotations
 
+import collections
+import importlib
 import json
 import math
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
 import time
 import tracemalloc
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -111,11 +116,48 @@ def best_of(n: int, fn) -> float:
     return min(fn() for _ in range(n))
 
 
-def dump_throughput() -> dict:
-    from cotcal.parsers.dump import iter_dump
+def _peer_reader():
+    """The peer's dump reader, if ``BENCH_PEER_READER=module:function`` names one that is
+    importable; else None. It is called with the dump's path and must read every frame (an
+    iterator it returns is exhausted)."""
+    module, _, name = os.environ.get("BENCH_PEER_READER", "").partition(":")
+    try:
+        read = getattr(importlib.import_module(module), name) if module and name else None
+    except (ImportError, AttributeError):
+        return None
+    if read is None:
+        return None
 
+    def read_all(path: Path) -> None:
+        result = read(path)
+        if isinstance(result, Iterator):
+            collections.deque(result, maxlen=0)
+
+    return read_all
+
+
+#: The peer (DEMcal's reader) against np.loadtxt on the same atom block, both measured in one
+#: run on the issue's machine (#22): 14.5 MB/s against 25 MB/s, i.e. the peer is loadtxt-bound.
+PEER_PER_LOADTXT = 14.5 / 25
+
+
+def dump_throughput(out: dict | None = None, rounds: int = 5) -> dict:
+    """Parse throughput of a 200 k-atom, 2-frame text dump, beside the bound of a loadtxt reader.
+
+    MB/s of the whole file through ``iter_dump`` and of the last frame through
+    ``read_last_frame``; ``np.loadtxt`` on the same file's last atom block (its lines, as a
+    loadtxt-based reader hands them over); the peer's reader if importable (``_peer_reader``),
+    else its estimate from np.loadtxt's figure. The readers take turns in each of ``rounds``
+    rounds (a shared machine drifts): medians, and the median of the per-round ratios. Peak
+    memory is traced Python/numpy memory (pandas' tokenizer buffers are not traced) and the
+    rise of a fresh process's peak resident size while it reads the file.
+    """
+    from cotcal.parsers.dump import iter_dump, read_last_frame
+
+    out = {} if out is None else out
     n = 200_000
     rng = np.random.default_rng(1)
+    peer = _peer_reader()
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "big.dump"
         with open(path, "w") as handle:
@@ -127,20 +169,58 @@ def dump_throughput() -> dict:
                                          np.full(n, 0.0025)])
                 np.savetxt(handle, table, fmt=["%d", "%d"] + ["%.8g"] * 7)
         size_mb = path.stat().st_size / 1e6
-        frames = 0
-        start = time.perf_counter()
-        for _ in iter_dump(path):
-            frames += 1
-        elapsed = time.perf_counter() - start
+        text = path.read_bytes()
+        start = text.index(b"\n", text.rindex(b"ITEM: ATOMS")) + 1
+        lines = text[start:].splitlines(keepends=True)
+        block_mb = (len(text) - start) / 1e6
+        frame_mb = (len(text) - text.rindex(b"ITEM: TIMESTEP")) / 1e6
+        del text
+        out["dump_mb"] = round(size_mb, 1)
+        out["frames"] = sum(1 for _ in iter_dump(path))  # warm: imports, page cache
+        times: dict[str, list[float]] = {"cotcal": [], "last_frame": [], "loadtxt": [], "peer": []}
+        for _ in range(rounds):
+            for key, run in (("cotcal", lambda: sum(1 for _ in iter_dump(path))),
+                             ("last_frame", lambda: read_last_frame(path)),
+                             ("loadtxt", lambda: np.loadtxt(lines, dtype=np.float64, comments=None, ndmin=2)),
+                             ("peer", (lambda: peer(path)) if peer else None)):
+                if run is not None:
+                    t0 = time.perf_counter()
+                    run()
+                    times[key].append(time.perf_counter() - t0)
+        lines.clear()
+        median = statistics.median
+        out["parse_s"] = round(median(times["cotcal"]), 3)
+        out["mb_per_s"] = round(size_mb / median(times["cotcal"]), 1)
+        out["last_frame_mb_per_s"] = round(frame_mb / median(times["last_frame"]), 1)
+        out["loadtxt_block_mb"] = round(block_mb, 1)
+        out["loadtxt_mb_per_s"] = round(block_mb / median(times["loadtxt"]), 1)
+        pairs = zip(times["cotcal"], times["loadtxt"], strict=True)
+        vs_loadtxt = median(size_mb / c / (block_mb / t) for c, t in pairs)  # MB/s over MB/s, per round
+        out["vs_loadtxt"] = round(vs_loadtxt, 2)
+        if peer:
+            out["peer_mb_per_s"] = round(size_mb / median(times["peer"]), 1)
+            out["vs_peer"] = round(median(p / c for c, p in zip(times["cotcal"], times["peer"], strict=True)), 2)
+        else:
+            out["peer"] = "no reader importable (set BENCH_PEER_READER=module:function); estimated"
+            out["peer_estimate_mb_per_s"] = round(out["loadtxt_mb_per_s"] * PEER_PER_LOADTXT, 1)
+            out["vs_peer_estimate"] = round(vs_loadtxt / PEER_PER_LOADTXT, 2)
         tracemalloc.start()
         for snapshot in iter_dump(path):
             del snapshot
         _, peak = tracemalloc.get_traced_memory()
         tracemalloc.stop()
-    frame_mb = size_mb / 2
-    return {"dump_mb": round(size_mb, 1), "frames": frames, "parse_s": round(elapsed, 3),
-            "mb_per_s": round(size_mb / elapsed, 1), "peak_mem_mb": round(peak / 1e6, 1),
-            "one_frame_arrays_mb": round(n * 9 * 8 / 1e6, 1), "one_frame_text_mb": round(frame_mb, 1)}
+        out["peak_mem_mb"] = round(peak / 1e6, 1)
+        # VmHWM, the peak resident size of this process image (ru_maxrss would start from the
+        # size of the forking bench process)
+        probe = ("import re, sys; from cotcal.parsers.dump import iter_dump; import pandas; "
+                 "hwm = lambda: int(re.search(r'VmHWM:\\s*(\\d+)', open('/proc/self/status').read())[1]); "
+                 "r = hwm(); [None for _ in iter_dump(sys.argv[1])]; print(hwm() - r)")
+        rise = subprocess.run([sys.executable, "-c", probe, str(path)], capture_output=True, text=True,
+                              cwd=ROOT, check=True).stdout
+        out["peak_rss_rise_mb"] = round(int(rise) / 1e3, 1)
+    out["one_frame_arrays_mb"] = round(n * 9 * 8 / 1e6, 1)
+    out["one_frame_text_mb"] = round(frame_mb, 1)
+    return out
 
 
 #: The cases whose repose calibration the bench times (both strategies) and twin-tests.
@@ -299,7 +379,7 @@ def main() -> None:
     report["repose12_cotcal_no_audit_jobs1_s"] = round(best_of(3, lambda: pipeline_time(audit_off, exe, 1)), 3)
     report["repose_per_run_ratio_no_audit_jobs1"] = round(
         report["repose12_cotcal_no_audit_jobs1_s"] / report["repose12_bare_jobs1_s"], 3)
-    report["dump"] = dump_throughput()
+    dump_throughput(report.nest("dump"))
     calibration_strategies(exe, report.nest("calibration"))
 
     print("\n# all rows", flush=True)

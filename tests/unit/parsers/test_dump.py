@@ -11,6 +11,7 @@ import pytest
 
 from cotcal.errors import ParseError
 from cotcal.parsers import dump as dump_mod
+from cotcal.parsers import dump_frames
 from cotcal.parsers.dump import iter_dump, parse_dump, read_last_frame, require_columns
 from cotcal.parsers.dump_write import format_dump, snapshot_from_arrays, write_dump
 
@@ -19,6 +20,15 @@ DATA = Path(__file__).resolve().parents[2] / "data" / "liggghts"
 # zplane, LIGGGHTS 3.8.0 (Debian), serial, `dump custom 1500 ... id type x y z vx vy vz
 # radius mass`, 3000 steps of 1e-4 s: frames at steps 0, 1500, 3000.
 SETTLE = DATA / "dump.3.8.settle10.1"
+
+
+@pytest.fixture(autouse=True, params=["default", "pandas-everywhere"])
+def atom_parser(request, monkeypatch):
+    """Every test twice: atom blocks under 64 KiB read by np.loadtxt (the default), and every
+    block offered to pandas' parser first, so that its fallbacks give the same errors."""
+    if request.param == "pandas-everywhere":
+        monkeypatch.setattr(dump_frames, "_FAST_MIN_BYTES", 0)
+    return request.param
 
 
 @pytest.fixture
@@ -100,11 +110,12 @@ def _last_frame_start(text: str) -> int:
     return text.rindex("ITEM: TIMESTEP")
 
 
-def test_every_truncation_of_the_last_frame_falls_back(tmp_path, settle_text):
+def test_every_truncation_of_the_last_frame_falls_back(tmp_path, settle_text, atom_parser):
     """Cut the real dump at every byte inside its last frame: the frame of step 1500 is used."""
     start = _last_frame_start(settle_text)
     path = tmp_path / "dump.cut"
-    for cut in range(start + 1, len(settle_text)):
+    stride = 1 if atom_parser == "default" else 7  # pandas costs ~1 ms a block
+    for cut in range(start + 1, len(settle_text), stride):
         path.write_text(settle_text[:cut])
         snap, warnings = read_last_frame(path)
         assert snap.timestep == 1500, cut
@@ -237,6 +248,75 @@ def test_roundtrip_write_parse(tmp_path):
     for col in snap.columns:
         np.testing.assert_array_equal(frames[1].data[col], snap.data[col])
     assert format_dump([snap, snap], float_format="%.17g") == path.read_text()
+
+
+@pytest.mark.parametrize("layout", ["liggghts", "lammps", "padded", "nan", "gzip"])
+def test_big_frames_equal_python_float(tmp_path, monkeypatch, layout):
+    """Frames of 1500 atoms (~0.2 MB: the bulk parser's size, read in several chunks) hold the
+    values Python's float() gives for each token, to the bit, whichever parser took the block.
+
+    Rows get shorter down each block (17 digits, then %g), so a chunk sized from the mean line
+    length runs past the block and the next frame starts from what was read ahead. Layouts:
+    LIGGGHTS' trailing space, LAMMPS' bare lines, padded columns (the whitespace parser),
+    a ``nan`` (pandas refuses it: np.loadtxt's path), and the LIGGGHTS layout gzipped.
+    """
+    rng = np.random.default_rng(7)
+    n, columns = 1500, ("id", "type", "x", "y", "z", "vx", "vy", "vz", "radius")
+    sep, lead, end = {"padded": ("   ", "  ", "\n"), "lammps": (" ", "", "\n")}.get(layout, (" ", "", " \n"))
+    expected, chunks = {}, []
+    for step in (0, 10, 20):
+        values = rng.standard_normal((n, 7)) * 10.0 ** rng.integers(-300, 300, (n, 7))
+        values[0, 0], values[1, 1], values[2, 2] = -0.0, 1e-320, np.inf  # sign, subnormal, inf
+        rows = [[str(i + 1), str(1 + i % 3)] + [("{:.17g}" if i < n // 2 else "{:g}").format(v) for v in values[i]]
+                for i in range(n)]
+        if layout == "nan" and step == 10:
+            rows[1234][4] = "nan"
+        expected[step] = [[float(row[j]) for row in rows] for j in range(len(columns))]
+        chunks.append(f"ITEM: TIMESTEP\n{step}\nITEM: NUMBER OF ATOMS\n{n}\n")
+        chunks.append(f"ITEM: BOX BOUNDS ff ff ff\n0 1\n0 1\n0 1\nITEM: ATOMS {' '.join(columns)}\n")
+        chunks.extend(lead + sep.join(row) + end for row in rows)
+    text = "".join(chunks)
+    path = tmp_path / ("dump.big.gz" if layout == "gzip" else "dump.big")
+    with gzip.open(path, "wt") if layout == "gzip" else open(path, "w") as handle:
+        handle.write(text)
+    used = []  # what pandas' parser gave for each block (None: np.loadtxt's path)
+    fast = dump_frames._columns_fast
+    monkeypatch.setattr(dump_frames, "_columns_fast", lambda *a: used.append(fast(*a)) or used[-1])
+
+    read = list(iter_dump(path))
+    assert [u is not None for u in used] == [True, layout != "nan", True]
+    last, warnings = read_last_frame(path)
+    assert warnings == [] and last.timestep == 20
+    for snap in [*read, *parse_dump(text), last]:
+        assert snap.columns == columns and snap.n_atoms == n
+        for name, want in zip(columns, expected[snap.timestep], strict=True):
+            assert not snap[name].flags.writeable
+            if name in ("id", "type"):
+                assert snap[name].dtype == np.int64 and snap[name].tolist() == [int(v) for v in want]
+            else:  # bit patterns: -0.0 and 0.0 differ, nan equals nan
+                np.testing.assert_array_equal(snap[name].view(np.int64), np.array(want).view(np.int64))
+
+
+def test_big_frame_errors_are_the_small_ones(tmp_path):
+    """A malformed line deep in a big block is named as np.loadtxt's path names it."""
+    n = 3000
+    rows = [f"{i + 1} 1 {i * 1e-3:.9g} 0.25 0.5 0.001" for i in range(n)]
+    head = f"ITEM: TIMESTEP\n5\nITEM: NUMBER OF ATOMS\n{n}\nITEM: BOX BOUNDS ff ff ff\n0 1\n0 1\n0 1\n"
+    head += "ITEM: ATOMS id type x y z radius\n"
+    bad = rows.copy()
+    bad[2500] = "2501 1 0.1 0.2 0.3"
+    with pytest.raises(ParseError, match=r"line 2510: expected 6 values .* found 5"):
+        parse_dump(head + "\n".join(bad) + "\n")
+    bad[2500] = "2501 1 0.1 0.2 0.3 0.001 7"
+    with pytest.raises(ParseError, match=r"line 2510: expected 6 values .* found 7"):
+        parse_dump(head + "\n".join(bad) + "\n")
+    bad[2500] = "2501 1 0.1 0.2 abc 0.001"
+    with pytest.raises(ParseError, match=r"line 2510: non-numeric value 'abc'"):
+        parse_dump(head + "\n".join(bad) + "\n")
+    path = tmp_path / "dump.cut"
+    path.write_text(head + "\n".join(rows)[:-3])
+    with pytest.raises(ParseError, match=rf"{n} atom lines declared, {n - 1} complete \(the last line"):
+        list(iter_dump(path))
 
 
 # ----------------------------------------------------------------------------- errors
