@@ -30,7 +30,7 @@ from cotcal.workspace import (
     write_json_atomic,
 )
 
-STOP = threading.Event()
+STOP = runner.STOP  # one flag: the runner checks it before it starts a process
 
 
 class Interrupted(CotcalError):
@@ -98,15 +98,26 @@ class Executor(Protocol):
 
 
 class LocalExecutor:
-    """Thread pool: the work happens in LIGGGHTS child processes, threads only wait for them."""
+    """Thread pool: the work happens in LIGGGHTS child processes, threads only wait for them.
+
+    ``workers`` LIGGGHTS processes run at once, on one thread more than that: while a thread
+    measures a finished run (dumps, heap fits, audit images: 10-35 ms a repose run), the spare
+    thread has the next LIGGGHTS started, so the measurement does not hold up a core.
+    """
 
     def __init__(self, workers: int):
         self.workers = max(1, workers)
 
     def map_unordered(self, fn, items):
-        pool = ThreadPoolExecutor(max_workers=self.workers, thread_name_prefix="cotcal-run")
+        gate = threading.BoundedSemaphore(self.workers)
+
+        def gated(item):
+            runner.PROCESS_GATE.set(gate)  # this thread's context: the runner waits on it
+            return fn(item)
+
+        pool = ThreadPoolExecutor(max_workers=self.workers + 1, thread_name_prefix="cotcal-run")
         try:
-            pending = {pool.submit(fn, item) for item in items}
+            pending = {pool.submit(gated, item) for item in items}
             while pending:
                 done, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
                 for future in done:

@@ -8,7 +8,12 @@ Failures are returned as a :class:`RunRecord`, not raised: one bad point never s
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
+import functools
+import math
 import os
+import select
 import shutil
 import signal
 import subprocess
@@ -51,6 +56,9 @@ class RunRecord:
     log: LogData | None = field(default=None, repr=False, compare=False)
 
 
+#: Set on Ctrl-C / SIGTERM (by :mod:`cotcal.pipeline`): no new LIGGGHTS starts after it.
+STOP = threading.Event()
+
 # Children of every thread are tracked so Ctrl-C / SIGTERM can stop them (no orphans).
 _LIVE: set[subprocess.Popen] = set()
 _LIVE_LOCK = threading.Lock()
@@ -85,14 +93,42 @@ def build_argv(settings: RunnerSettings) -> list[str]:
     if settings.mpi_ranks > 1:
         mpirun = shutil.which("mpirun") or "mpirun"
         argv = [mpirun, "--allow-run-as-root", "-np", str(settings.mpi_ranks), *argv]
-    # stdbuf keeps rank-local error messages (lost otherwise); setpriv kills LIGGGHTS if cotcal
-    # itself is killed with -9, so no orphan keeps running.
+    return _launch_prefix() + argv
+
+
+#: Runs between setpriv and LIGGGHTS: if cotcal died after the fork but before setpriv armed the
+#: death signal, the child's parent is already someone else and it must not start an orphan
+#: (``kill -9`` during a spawn left a LIGGGHTS running: a test caught it on a loaded machine).
+ORPHAN_GUARD = 'test "$PPID" = "$0" || exit 97; exec "$@"'
+
+#: What ``stdbuf -oL`` does, without its own exec: preload coreutils' libstdbuf, which sets line
+#: buffering on stdout when LIGGGHTS starts (rank-local error messages are lost otherwise).
+LIBSTDBUF_PATHS = ("/usr/libexec/coreutils/libstdbuf.so", "/usr/lib/coreutils/libstdbuf.so")
+
+
+@functools.cache
+def _libstdbuf() -> str | None:
+    return next((p for p in LIBSTDBUF_PATHS if os.path.exists(p)), None)
+
+
+@functools.cache
+def _tools() -> tuple[str | None, str | None, str | None]:
+    return shutil.which("setpriv"), shutil.which("stdbuf"), shutil.which("sh")
+
+
+def _launch_prefix() -> list[str]:
+    """setpriv kills LIGGGHTS if cotcal itself is killed with -9 (no orphan keeps running), behind
+    :data:`ORPHAN_GUARD`; line-buffered stdout through libstdbuf, or the stdbuf binary without it.
+    The tools are looked up once per process (a PATH scan per run is ~0.3 ms)."""
+    setpriv, stdbuf, sh = _tools()
     prefix = []
-    if shutil.which("setpriv"):
-        prefix += ["setpriv", "--pdeathsig", "KILL"]
-    if shutil.which("stdbuf"):
-        prefix += ["stdbuf", "-oL"]
-    return prefix + argv
+    if setpriv:
+        prefix += [setpriv, "--pdeathsig", "KILL"]
+        if sh:
+            prefix += [sh, "-c", ORPHAN_GUARD, str(os.getpid())]
+    if _libstdbuf() is None and stdbuf:
+        prefix += [stdbuf, "-oL"]
+    return prefix
 
 
 #: Open MPI settings for a LIGGGHTS started without mpirun (a "singleton"). By default a singleton
@@ -109,6 +145,10 @@ def launch_env(settings: RunnerSettings, session_tmp: str, base: dict[str, str] 
     """
     env = dict(os.environ if base is None else base)
     env["TMPDIR"] = session_tmp
+    libstdbuf = _libstdbuf()
+    if libstdbuf is not None:
+        env["LD_PRELOAD"] = ":".join(filter(None, (libstdbuf, env.get("LD_PRELOAD"))))
+        env["_STDBUF_O"] = "L"
     if settings.mpi_ranks == 1:
         for key, value in SINGLETON_MPI_ENV.items():
             env.setdefault(key, value)
@@ -139,11 +179,26 @@ MPI_STARTUP_FAILURES = ("ompi_rte_init failed", "Unable to start a daemon", "ORT
 
 def _run_once(run_dir: Path, settings: RunnerSettings) -> RunRecord:
     argv = build_argv(settings)
-    with core_slots(settings.mpi_ranks):
-        return _run_in_slot(run_dir, settings, argv)
+    gate = PROCESS_GATE.get()
+    with gate if gate is not None else contextlib.nullcontext(), core_slots(settings.mpi_ranks):
+        if STOP.is_set():  # stopped while this run waited for a core: start nothing
+            return RunRecord(None, 0.0, False, "interrupted before it started", "")
+        ran = _run_in_slot(run_dir, settings, argv)
+    # judged (log read and parsed) after the core is given back to the next run
+    return ran if isinstance(ran, RunRecord) else judge_run(run_dir, *ran, settings.timeout_s)
 
 
-def _run_in_slot(run_dir: Path, settings: RunnerSettings, argv: list[str]) -> RunRecord:
+#: The executor's bound on LIGGGHTS processes at once, set on each of its threads
+#: (:class:`cotcal.pipeline.LocalExecutor` runs one thread more than processes, so that a finished
+#: run's measurement overlaps the next run instead of holding up its core).
+PROCESS_GATE: contextvars.ContextVar[threading.Semaphore | None] = contextvars.ContextVar(
+    "cotcal_process_gate", default=None)
+
+
+def _run_in_slot(run_dir: Path, settings: RunnerSettings, argv: list[str]
+                 ) -> RunRecord | tuple[int | None, float, bool]:
+    """Start LIGGGHTS and wait for it: ``(returncode, wall_s, timed_out)``, or a record if it
+    could not be started."""
     # Wall time and the time-out start once the cores are ours, not while waiting for them.
     start = time.monotonic()
     with open(run_dir / "stdout.txt", "wb") as out, open(run_dir / "stderr.txt", "wb") as err, \
@@ -158,25 +213,51 @@ def _run_in_slot(run_dir: Path, settings: RunnerSettings, argv: list[str]) -> Ru
             return RunRecord(None, 0.0, False, f"cannot start {argv[0]}: {exc.strerror}", "")
         with _LIVE_LOCK:
             _LIVE.add(proc)
-        # Popen.wait(timeout) polls with sleeps of up to 50 ms, which adds ~25 ms to every run;
-        # a timer that kills the group lets the wait itself block in waitpid.
-        timed_out = threading.Event()
+        try:
+            timed_out = _wait_or_kill(proc, settings.timeout_s)
+        finally:
+            with _LIVE_LOCK:
+                _LIVE.discard(proc)
+    return proc.returncode, time.monotonic() - start, timed_out
+
+
+def _wait_or_kill(proc: subprocess.Popen, timeout_s: float) -> bool:
+    """Wait for ``proc``; kill its group after ``timeout_s``. True if it was killed for that.
+
+    ``Popen.wait(timeout)`` polls with sleeps of up to 50 ms (~25 ms lost per run), and a
+    ``threading.Timer`` costs ~2 ms a run to start (the new thread must be scheduled while the
+    fresh LIGGGHTS takes a core). A pidfd becomes readable when the process exits: one blocking
+    ``poll`` with the time-out, no thread, no sleeps (Linux >= 5.3; the timer otherwise).
+    """
+    try:
+        pidfd = os.pidfd_open(proc.pid)
+    except (AttributeError, OSError):
+        pidfd = None
+    if pidfd is None:
+        expired = threading.Event()
 
         def expire() -> None:
-            timed_out.set()
+            expired.set()
             _signal_group(proc, signal.SIGKILL)
 
-        timer = threading.Timer(settings.timeout_s, expire)
+        timer = threading.Timer(timeout_s, expire)
         timer.daemon = True
         timer.start()
         try:
             proc.wait()
         finally:
             timer.cancel()
-            with _LIVE_LOCK:
-                _LIVE.discard(proc)
-    wall = time.monotonic() - start
-    return judge_run(run_dir, proc.returncode, wall, timed_out.is_set(), settings.timeout_s)
+        return expired.is_set()
+    try:
+        poller = select.poll()
+        poller.register(pidfd, select.POLLIN)
+        expired = not poller.poll(max(0, math.ceil(timeout_s * 1000)))
+        if expired:
+            _signal_group(proc, signal.SIGKILL)
+        proc.wait()
+        return expired
+    finally:
+        os.close(pidfd)
 
 
 def thermo_problem(log) -> str:

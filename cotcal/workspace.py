@@ -13,6 +13,7 @@ import hashlib
 import json
 import math
 import os
+import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -60,13 +61,17 @@ def _clean(value: Any) -> Any:
 
 
 def write_json_atomic(path: Path, payload: Any) -> None:
-    """Write JSON so that readers never see a partial file (rename is atomic on POSIX)."""
+    """Write JSON so that readers never see a partial file (rename is atomic on POSIX).
+
+    No fsync: a killed cotcal loses nothing (the kernel still writes the file), and after a power
+    cut a result.json left empty does not parse, so :func:`load_result` counts its point as not
+    done and it is run again. Each fsync waits for the disk's flush (0.4-0.7 ms on the machine
+    this was measured on, far more on a disk or VM with a slow flush), twice per run.
+    """
     path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{threading.get_ident()}.tmp")
     with open(tmp, "w") as handle:
         json.dump(_clean(payload), handle, indent=2)
-        handle.flush()
-        os.fsync(handle.fileno())
     os.replace(tmp, path)
 
 

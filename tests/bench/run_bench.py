@@ -17,7 +17,9 @@ in the current directory.
 6. the repose calibration of every case in CALIBRATION_CASES (cotton, sesbania): runs and wall
    time to a confirmed ±2 % for the sequential strategy (campaign seeds 0–2) and the paper
    strategy (seed 0 where affordable; BENCH_PAPER=0,1 adds cotton's), then the twin-recovery
-   table (BENCH_TWINS=0 skips it).
+   table (BENCH_TWINS=0 skips it; BENCH_CALIBRATION=0 skips the whole item);
+7. where cotcal's per-run time goes: milliseconds per run and stage on the worker thread (spawn,
+   the wait for LIGGGHTS, log parse, measurement and images, JSON writes), drop and repose.
 
 "Bare" LIGGGHTS is started with the same Open MPI singleton settings as cotcal's runner (the
 fair baseline); the default start-up is reported beside it (``*_default_mpi_*``).
@@ -48,6 +50,7 @@ from cotcal.config import load_case, resolve_executable  # noqa: E402
 from cotcal.pipeline import LocalExecutor, run_points  # noqa: E402
 from cotcal.runner import SINGLETON_MPI_ENV, RunnerSettings  # noqa: E402
 from cotcal.vtests import drop  # noqa: E402
+from tests.bench.stages import median_of, per_run_stages  # noqa: E402
 
 CASE = ROOT / "cases" / "cotton.toml"
 WIDTH = 34  # key column of the rows printed as they come
@@ -379,8 +382,15 @@ def main() -> None:
     report["repose12_cotcal_no_audit_jobs1_s"] = round(best_of(3, lambda: pipeline_time(audit_off, exe, 1)), 3)
     report["repose_per_run_ratio_no_audit_jobs1"] = round(
         report["repose12_cotcal_no_audit_jobs1_s"] / report["repose12_bare_jobs1_s"], 3)
+    # where the per-run time goes, stage by stage on the worker thread (median of 3 batches)
+    stages = report.nest("per_run_ms")
+    for label, batch in (("drop", specs), ("repose", rspecs), ("repose_no_audit", audit_off)):
+        stages[label] = median_of([per_run_stages(batch, exe) for _ in range(3)])
     dump_throughput(report.nest("dump"))
-    calibration_strategies(exe, report.nest("calibration"))
+    if os.environ.get("BENCH_CALIBRATION", "1") == "0":
+        print("# calibrations skipped (BENCH_CALIBRATION=0)", flush=True)
+    else:
+        calibration_strategies(exe, report.nest("calibration"))
 
     print("\n# all rows", flush=True)
     width = max(len(k) for k in report)

@@ -104,3 +104,28 @@ def test_single_rank_runs_get_the_fast_singleton_mpi_settings_unless_already_set
     assert mine["OMPI_MCA_pml"] == "ucx"  # a cluster's own choice wins
     ranks = launch_env(RunnerSettings(executable="liggghts", mpi_ranks=4), "/tmp/x", base={})
     assert not set(SINGLETON_MPI_ENV) & set(ranks)  # mpirun launches are left alone
+
+
+def test_the_orphan_guard_refuses_to_start_when_cotcal_is_gone(tmp_path):
+    # cotcal killed between the fork and setpriv: the child's parent is no longer cotcal
+    import os
+    import subprocess
+
+    from cotcal.runner import ORPHAN_GUARD
+
+    echo = ["/bin/echo", "started"]
+    alive = subprocess.run(["sh", "-c", ORPHAN_GUARD, str(os.getpid()), *echo], capture_output=True, text=True)
+    assert alive.returncode == 0 and alive.stdout == "started\n"
+    orphan = subprocess.run(["sh", "-c", ORPHAN_GUARD, "1", *echo], capture_output=True, text=True)
+    assert orphan.returncode == 97 and orphan.stdout == ""
+
+
+def test_stdout_is_line_buffered_without_a_stdbuf_process():
+    from cotcal.runner import _libstdbuf, build_argv, launch_env
+
+    argv = build_argv(RunnerSettings(executable="liggghts"))
+    env = launch_env(RunnerSettings(executable="liggghts"), "/tmp/x", base={"LD_PRELOAD": "/x.so"})
+    if _libstdbuf() is not None:
+        assert not any(a.endswith("stdbuf") for a in argv)
+        assert env["LD_PRELOAD"] == f"{_libstdbuf()}:/x.so" and env["_STDBUF_O"] == "L"
+    assert argv[-7:] == ["liggghts", "-in", "in.liggghts", "-log", "log.liggghts", "-echo", "log"]
