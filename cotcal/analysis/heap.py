@@ -11,14 +11,27 @@ above the base lies between ``flank[0]`` and ``flank[1]`` of the apex height (th
 rounded apex and the toe are left out). The side angle is ``atan(|slope|)``; the
 angle of repose is the mean over both sides of all views.
 
-The heap's angle is that of the cone the outer particle surfaces touch, so the line is
-fitted to the silhouette with its dips bridged (:func:`bridge_dips`: the local upper
-convex hull, a straight edge laid on the particle tops), not to the raw boundary. The
-raw boundary dips between the particles that reach the surface, and the dips deepen
-towards the apex: a sphere on the cone at distance ``rho`` from the axis and ``y``
-off the silhouette plane projects ``y**2 sin(angle) / (2 rho)`` below the cone's
-outline, so near the axis fewer spheres come close to it. A fit through the raw
-boundary therefore read 0.1-0.4 deg low on random packings inside cones.
+The heap's angle is that of the cone the outer particle surfaces touch, so each line is the
+tangent to the flank's outermost particle tops, not a fit through the raw boundary. The raw
+boundary dips between the particles that reach the surface, and the dips deepen towards the
+apex: a sphere on the cone at distance ``rho`` from the axis and ``y`` off the silhouette plane
+projects ``y**2 sin(angle) / (2 rho)`` below the cone's outline, so near the axis fewer spheres
+come close to it. A fit through the raw boundary read 0.1-0.4 deg low on random packings inside
+cones; one through the boundary with only its narrow dips bridged (two particle diameters,
+:func:`cotcal.analysis.heap_fit.bridge_dips`) read 0.02-0.05 deg low where the surface layer is
+filled, but up to 0.4 deg low where it is sparse (plain random sequential addition: the tops
+that reach the cone lie tens of millimetres apart). So each flank is fitted twice:
+
+1. through the bridged boundary, which finds the flank (its slope and its band columns);
+2. through the upper convex hull of the boundary (:func:`cotcal.analysis.heap_fit.flank_hull`),
+   the envelope of every line the outer tops support, anchored beyond the band: up to the apex,
+   and towards the toe for as long as the boundary stays under the band's tangent line. Where
+   it rises above it (a skirt of particles spread on the base, a concave toe) the flank has
+   ended; a hull anchored there would tilt the flank by degrees.
+
+On heaps of known angle (``tests/unit/analysis/test_heap_kinds.py``: filled and sparse random
+packings inside cones, LIGGGHTS packings settled against a conical wall; 28-55 deg) this reads
+within 0.13 deg of the angle, -0.012 deg on average.
 
 View ``k`` has azimuth ``theta_k = 180 deg * k / n_views``; its image axis is
 ``u = x cos(theta_k) + y sin(theta_k)`` and its *left* side is the side of negative
@@ -28,8 +41,8 @@ Functions
 ---------
 :func:`repose_angle`
     The measurement, from particle arrays.
-:func:`cotcal.analysis.heap_fit.bridge_dips`
-    The silhouette boundary with the dips between its outermost particles bridged.
+:func:`cotcal.analysis.heap_fit.flank_hull`
+    A flank's boundary replaced by its anchored upper convex hull (the tangent to its tops).
 :func:`synthetic_heap`
     Spheres on a cone of known (possibly asymmetric) slopes, to check the extractor.
 :func:`cotcal.analysis.heap_audit.plot_repose_audit`
@@ -50,7 +63,8 @@ from cotcal.errors import ConfigError, MeasurementError
 __all__ = ["ReposeResult", "repose_angle", "synthetic_heap"]
 
 
-#: Dips of the silhouette narrower than this many median particle diameters are bridged.
+#: The first fit that finds each flank bridges the silhouette's dips up to this many median
+#: particle diameters (the tangent fit then bridges every dip of the flank).
 BRIDGE_DIAMETERS = 2.0
 
 
@@ -141,10 +155,11 @@ def repose_angle(
 
     Notes
     -----
-    The lines are fitted to the boundary with the dips between the outermost particles
-    bridged (:func:`bridge_dips`, bridges up to ``BRIDGE_DIAMETERS`` median diameters),
-    so the angle is that of the cone the particle tops touch. ``per_view`` RMS
-    residuals are those of the bridged boundary.
+    Each line is the tangent to the flank's outermost particle tops: fitted to the flank's
+    anchored upper convex hull (:func:`cotcal.analysis.heap_fit.flank_hull`), after a first fit
+    through the boundary bridged over ``BRIDGE_DIAMETERS`` median diameters has found the
+    flank. The angle is that of the cone the particle tops touch. ``per_view`` RMS residuals
+    are those of the hull (how far the hull bends from a straight flank).
 
     Returns
     -------

@@ -1,5 +1,10 @@
-"""Flank line fits of a heap silhouette: split at the apex, bridge the dips between outer particles
-(:func:`bridge_dips`), least-squares lines through the flank band, per-view results combined.
+"""Flank line fits of a heap silhouette: split at the apex, least-squares lines through the flank band,
+per-view results combined.
+
+For particle silhouettes each flank line is the tangent to the outermost particle tops: a first fit
+through the boundary with its narrow dips bridged (:func:`bridge_dips`) finds the flank, then the
+line is fitted to the upper convex hull of the boundary from the apex down to where the toe rises
+above that flank (:func:`flank_hull`).
 """
 
 from __future__ import annotations
@@ -42,8 +47,9 @@ class ViewProfile:
         ``(slope, intercept)`` of ``top = slope * u + intercept``; None if that side
         had too few points.
     fitted : (n_columns,) float ndarray or None
-        Heights the lines were fitted to (``top`` with its dips bridged, see
-        :func:`bridge_dips`); None when ``top`` itself was fitted (a photo).
+        Heights the lines were fitted to: on each flank the anchored upper convex hull of
+        ``top`` (:func:`flank_hull`), elsewhere ``top`` with its dips bridged
+        (:func:`bridge_dips`); None when ``top`` itself was fitted (a photo).
     discs : (n, 3) float ndarray or None
         ``(u, z, r)`` of the projected particles (None for a photo).
     image : 2-D bool ndarray or None
@@ -84,14 +90,19 @@ def check_flank(flank) -> tuple[float, float]:
 def fit_side(u: np.ndarray, top: np.ndarray, mask: np.ndarray):
     """Least-squares line through the masked boundary points: (slope, intercept), rms."""
     uu, hh = u[mask], top[mask]
-    if uu.size < MIN_FLANK_POINTS or np.ptp(uu) == 0:
+    n = uu.size
+    if n < MIN_FLANK_POINTS:
         return None, math.nan
     # closed-form least squares (np.polyfit's lstsq costs 30 µs a call, this 5)
-    du_, dh_ = uu - uu.mean(), hh - hh.mean()
-    slope = float(du_ @ dh_) / float(du_ @ du_)
-    intercept = float(hh.mean()) - slope * float(uu.mean())
-    rms = float(np.sqrt(np.mean((hh - (slope * uu + intercept)) ** 2)))
-    return np.array([slope, intercept]), rms
+    mu, mh = float(uu.sum()) / n, float(hh.sum()) / n
+    du_, dh_ = uu - mu, hh - mh
+    sxx = float(du_ @ du_)
+    if sxx == 0:
+        return None, math.nan
+    slope = float(du_ @ dh_) / sxx
+    resid = dh_ - slope * du_
+    rms = math.sqrt(float(resid @ resid) / n)
+    return np.array([slope, mh - slope * mu]), rms
 
 
 def fit_flank(u, top, in_band, side, band, iterations: int = 5):
@@ -120,20 +131,38 @@ def fit_flank(u, top, in_band, side, band, iterations: int = 5):
 
 
 def upper_hull(u: np.ndarray, h: np.ndarray) -> np.ndarray:
-    """Indices of the upper convex hull of points sorted by ``u`` (monotone chain)."""
-    uu, hh = u.tolist(), h.tolist()  # Python floats: 3× faster than numpy scalars in this loop
+    """Indices of the upper convex hull of points sorted by ``u`` (monotone chain).
+
+    A few vectorised rounds first drop every point that is not above the chord between its
+    neighbours (it cannot be a hull vertex); the exact chain then runs on what is left, about a
+    tenth of a silhouette's columns.
+    """
+    keep = None
+    if u.size > 64:  # below that the chain alone is faster
+        keep = np.arange(u.size)
+        for _ in range(3):
+            a, b, c = keep[:-2], keep[1:-1], keep[2:]
+            above = (u[b] - u[a]) * (h[c] - h[a]) - (h[b] - h[a]) * (u[c] - u[a]) < 0
+            if above.all() or keep.size < 64:
+                break
+            mask = np.ones(keep.size, dtype=bool)
+            mask[1:-1] = above
+            keep = keep[mask]
+        u, h = u[keep], h[keep]
+    uu, hh = u.tolist(), h.tolist()  # Python floats: 3× faster than numpy scalars
     hull: list[int] = []
     for i in range(len(uu)):
         ui, hi = uu[i], hh[i]
         while len(hull) >= 2:
-            a, b = hull[-2], hull[-1]
-            # b is not above the chord a -> i: drop it
-            if (uu[b] - uu[a]) * (hi - hh[a]) - (hh[b] - hh[a]) * (ui - uu[a]) >= 0:
+            a_, b_ = hull[-2], hull[-1]
+            # b_ is not above the chord a_ -> i: drop it
+            if (uu[b_] - uu[a_]) * (hi - hh[a_]) - (hh[b_] - hh[a_]) * (ui - uu[a_]) >= 0:
                 hull.pop()
             else:
                 break
         hull.append(i)
-    return np.asarray(hull, dtype=np.int64)
+    out = np.asarray(hull, dtype=np.int64)
+    return out if keep is None else keep[out]
 
 
 def bridge_dips(u: np.ndarray, top: np.ndarray, length: float) -> np.ndarray:
@@ -183,14 +212,69 @@ def bridge_dips(u: np.ndarray, top: np.ndarray, length: float) -> np.ndarray:
     return out
 
 
+def flank_hull(u: np.ndarray, top: np.ndarray, mask: np.ndarray, fit: np.ndarray, apex: int,
+               end: int) -> tuple[np.ndarray, slice]:
+    """One flank's boundary replaced by its upper convex hull, from the apex to the toe's anchor.
+
+    The line a flank's outermost particle tops touch is a supporting line of the silhouette,
+    and the upper convex hull is the envelope of all of them. Over the flank band alone the hull
+    droops at the band's ends, which rarely fall on a particle top; anchored on the whole flank it
+    is straight where the flank is. Two ends anchor it:
+
+    - the apex side: everything up to the apex column (the rounded or truncated apex lies below
+      the flank's line, so it holds the hull up without tilting it);
+    - the toe side: every column from the flanks' band outwards as long as the boundary stays at or
+      below the band's tangent line (the line ``fit``, the flank's first estimate, raised to touch
+      the highest boundary point of the ``mask`` columns). The first column above it marks where
+      the flank ends: a skirt of particles spread on the base or a concave toe rises above the
+      flank's line there, and a hull anchored on it would tilt the whole flank towards the base.
+
+    Parameters
+    ----------
+    u, top : (n_columns,) float ndarray
+        Column positions (increasing) and boundary heights, finite from the apex to ``end``.
+    mask : (n_columns,) bool ndarray
+        Columns of the first fit (the flank band), all on the same side of ``apex``.
+    fit : (2,) float ndarray
+        ``(slope, intercept)`` of the first fit.
+    apex, end : int
+        Column of the apex and the outermost column of the flank (its toe end).
+
+    Returns
+    -------
+    hull : (n_columns,) float ndarray
+        The hull over the anchored columns, NaN elsewhere.
+    anchored : slice
+        The anchored columns.
+    """
+    cols = np.flatnonzero(mask)
+    line = fit[0] * u + fit[1]
+    # raised to the band's outermost top; a hundredth of a column of slack, so that tops which
+    # touch the line between two columns (sampled a little above it) stay in
+    slack = 0.01 * float(u[1] - u[0]) if u.size > 1 else 0.0
+    line = line + float(np.max(top[cols] - line[cols])) + slack
+    if end < apex:  # left flank: the toe is at low column numbers
+        above = np.flatnonzero(top[end : cols[0]] > line[end : cols[0]])
+        anchored = slice(end + above[-1] + 1 if above.size else end, apex + 1)
+    else:
+        above = np.flatnonzero(top[cols[-1] + 1 : end + 1] > line[cols[-1] + 1 : end + 1])
+        anchored = slice(apex, cols[-1] + above[0] + 1 if above.size else end + 1)
+    uu, hh = u[anchored], top[anchored]
+    vertices = upper_hull(uu, hh)
+    hull = np.full(top.size, np.nan)
+    hull[anchored] = np.interp(uu, uu[vertices], hh[vertices])
+    return hull, anchored
+
+
 def split_and_fit(u, top, base, lo, hi, label, warnings, bridge: float | None = None):
     """Apex split + flank fits on one boundary profile.
 
-    ``top`` is NaN outside the heap. With ``bridge`` (a length in the unit of ``u``)
-    the lines are fitted to :func:`bridge_dips` of the boundary instead of the raw
-    boundary (particle silhouettes, whose upper boundary is exact: nothing of the heap
-    lies above the line its outermost particles touch). Returns a dict of the per-view
-    numbers plus the pieces of a :class:`ViewProfile`.
+    ``top`` is NaN outside the heap. With ``bridge`` (a length in the unit of ``u``; particle
+    silhouettes, whose upper boundary is exact: nothing of the heap lies above the line its
+    outermost particles touch) each flank is found by a fit through :func:`bridge_dips` of the
+    boundary, then fitted again through its anchored upper convex hull (:func:`flank_hull`):
+    the tangent to the outermost tops. Without it (a photo) the raw boundary is fitted. Returns
+    a dict of the per-view numbers plus the pieces of a :class:`ViewProfile`.
     """
     inside = np.isfinite(top)
     apex = int(np.nanargmax(top))
@@ -216,7 +300,7 @@ def split_and_fit(u, top, base, lo, hi, label, warnings, bridge: float | None = 
         return fit_flank(u, heights, in_band & side, heap & side, band)
 
     fits = {}
-    for name, side in (("left", idx < apex), ("right", idx > apex)):
+    for name, side, end in (("left", idx < apex, j0), ("right", idx > apex, j1)):
         fits[name] = fit_side(top if fitted is None else fitted, side)
         if fitted is not None and fits[name][1] is None:
             # no flank once bridged (a single layer of particles): keep the outlines' fit
@@ -228,6 +312,13 @@ def split_and_fit(u, top, base, lo, hi, label, warnings, bridge: float | None = 
                     f"{label}: {name} flank has no slope once the dips between particles are "
                     "bridged; fitted the raw particle outlines"
                 )
+        elif fitted is not None:
+            # the flank found: fit the tangent to its outermost tops (the anchored hull)
+            hull, anchored = flank_hull(u, top, fits[name][0], fits[name][1], apex, end)
+            tangent = fit_side(hull, side & np.isfinite(hull))
+            if tangent[1] is not None:
+                fits[name] = tangent
+                fitted[anchored] = hull[anchored]
     (left_mask, left_fit, left_rms), (right_mask, right_fit, right_rms) = fits["left"], fits["right"]
     sides = {}
     for side, fit, mask in (("left", left_fit, left_mask), ("right", right_fit, right_mask)):

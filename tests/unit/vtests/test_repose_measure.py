@@ -68,7 +68,9 @@ def test_cone_angle_funnel_and_strays_are_counted(tmp_path):
     y = np.r_[y, 0.0, 0.0, 0.0]
     z = np.r_[z, 0.25, 0.23, 0.003]
     r = np.r_[r, 0.003, 0.003, 0.003]
-    options = write_run(tmp_path, x, y, z, r)
+    # 8 views, as the cases use: this cubic lattice is aligned with the 0° and 90° views, where its
+    # outline is kinked by ~3° and the tangent to the outer tops reads the kink (40.78° on 4 views)
+    options = {**write_run(tmp_path, x, y, z, r), "n_views": 8}
     responses, warnings = repose.measure(tmp_path, options)
     assert responses["repose_angle_deg"] == pytest.approx(40.0, abs=0.5)
     assert responses["heap_formed"] == 1
