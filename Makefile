@@ -8,7 +8,8 @@ UV_VERSION := 0.13.8
 UV    := .uv/bin/uv
 export UV_PROJECT_ENVIRONMENT := $(abspath $(VENV))
 export UV_PYTHON_DOWNLOADS := never
-# Test workers: one per core; tests that start LIGGGHTS share the cores through tests/cores.py.
+# Test workers: one per core (worksteal: an idle worker takes tests queued on the busy one); the
+# LIGGGHTS processes of all workers share the cores (COTCAL_SLOTS_DIR, set in tests/conftest.py).
 TEST_JOBS ?= $(shell nproc 2>/dev/null || echo 2)
 CASE  ?= cases/cotton.toml
 OUT   ?= campaigns/cotton
@@ -35,7 +36,7 @@ lock: $(UV)
 
 test: setup
 	$(VENV)/bin/ruff check cotcal tests
-	$(PY) -m pytest -q -n $(TEST_JOBS) --durations=10 tests
+	$(PY) -m pytest -q -n $(TEST_JOBS) --dist worksteal --durations=10 tests
 
 bench: setup
 	$(PY) tests/bench/run_bench.py

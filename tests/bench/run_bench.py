@@ -119,6 +119,29 @@ def best_of(n: int, fn) -> float:
     return min(fn() for _ in range(n))
 
 
+#: A/B pairs per ratio row: the machine's speed drifts by tens of per cent within a minute when
+#: other work shares it, so bare and cotcal are timed in turn (ABBA...) and the ratio is the
+#: median of the pairs' ratios, with its range: not a best-of-3 of each taken minutes apart.
+PAIRS = int(os.environ.get("BENCH_PAIRS", "7"))
+
+
+def paired(rows: Rows, key: str, bare, cotcal, pairs: int = PAIRS) -> None:
+    """Rows ``key_bare_s``, ``key_cotcal_s`` (medians) and ``key_ratio`` (median of the pair
+    ratios cotcal/bare, with ``key_ratio_range``) from alternating runs of the two callables."""
+    bare(), cotcal()  # warm-up: imports, page cache
+    a, b = [], []
+    for i in range(pairs):
+        if i % 2:
+            b.append(cotcal()), a.append(bare())
+        else:
+            a.append(bare()), b.append(cotcal())
+    ratios = [y / x for x, y in zip(a, b, strict=True)]
+    rows[f"{key}_bare_s"] = round(statistics.median(a), 3)
+    rows[f"{key}_cotcal_s"] = round(statistics.median(b), 3)
+    rows[f"{key}_ratio"] = round(statistics.median(ratios), 3)
+    rows[f"{key}_ratio_range"] = [round(min(ratios), 3), round(max(ratios), 3)]
+
+
 def _peer_reader():
     """The peer's dump reader, if ``BENCH_PEER_READER=module:function`` names one that is
     importable; else None. It is called with the dump's path and must read every frame (an
@@ -326,20 +349,14 @@ def main() -> None:
 
     with tempfile.TemporaryDirectory() as tmp:
         one = write_decks(specs[:1], Path(tmp) / "one")
-        report["one_run_bare_s"] = round(best_of(3, lambda: bare_runs(one, exe, 1)), 3)
         report["one_run_bare_default_mpi_s"] = round(best_of(3, lambda: bare_runs(one, exe, 1, False)), 3)
-    report["one_run_cotcal_s"] = round(best_of(3, lambda: pipeline_time(specs[:1], exe, 1)), 3)
-    report["one_run_ratio"] = round(report["one_run_cotcal_s"] / report["one_run_bare_s"], 3)
-
-    with tempfile.TemporaryDirectory() as tmp:
-        dirs = write_decks(specs, Path(tmp))
+        paired(report, "one_run", lambda: bare_runs(one, exe, 1), lambda: pipeline_time(specs[:1], exe, 1))
+        dirs = write_decks(specs, Path(tmp) / "eight")
         for jobs in (1, 2):
-            report[f"8_bare_jobs{jobs}_s"] = round(best_of(3, lambda j=jobs: bare_runs(dirs, exe, j)), 3)
-    for jobs in (1, 2):
-        report[f"8_cotcal_jobs{jobs}_s"] = round(best_of(3, lambda j=jobs: pipeline_time(specs, exe, j)), 3)
-        report[f"8_ratio_jobs{jobs}"] = round(report[f"8_cotcal_jobs{jobs}_s"] / report[f"8_bare_jobs{jobs}_s"], 3)
-    report["speedup_2_jobs"] = round(report["8_cotcal_jobs1_s"] / report["8_cotcal_jobs2_s"], 3)
-    report["speedup_2_jobs_bare"] = round(report["8_bare_jobs1_s"] / report["8_bare_jobs2_s"], 3)
+            paired(report, f"8_jobs{jobs}", lambda j=jobs: bare_runs(dirs, exe, j),
+                   lambda j=jobs: pipeline_time(specs, exe, j))
+    report["speedup_2_jobs"] = round(report["8_jobs1_cotcal_s"] / report["8_jobs2_cotcal_s"], 3)
+    report["speedup_2_jobs_bare"] = round(report["8_jobs1_bare_s"] / report["8_jobs2_bare_s"], 3)
 
     # the whole CLI campaign, fresh, versus its own decks run bare at the same parallelism
     all_specs = [spec for s in drop.sweep_setups(case) for spec in s.sweep]
@@ -368,20 +385,16 @@ def main() -> None:
     params = {"restitution": 0.4, "rolling_friction": 0.16, "static_friction": 0.88,
               "cohesion_energy_density": 1000.0}
     rspecs = [repose.make_point(case, params, phase="bench", replicate=r) for r in range(12)]
-    with tempfile.TemporaryDirectory() as tmp:
-        dirs = write_decks(rspecs, Path(tmp))
-        for jobs in (1, 2):
-            report[f"repose12_bare_jobs{jobs}_s"] = round(best_of(3, lambda j=jobs: bare_runs(dirs, exe, j)), 3)
-        report["repose12_bare_default_mpi_jobs2_s"] = round(best_of(3, lambda: bare_runs(dirs, exe, 2, False)), 3)
-    for jobs in (1, 2):
-        report[f"repose12_cotcal_jobs{jobs}_s"] = round(best_of(3, lambda j=jobs: pipeline_time(rspecs, exe, j)), 3)
-        report[f"repose_per_run_ratio_jobs{jobs}"] = round(
-            report[f"repose12_cotcal_jobs{jobs}_s"] / report[f"repose12_bare_jobs{jobs}_s"], 3)
     audit_off = [repose.make_point(load_case(CASE, ["tests.repose.audit_images=false"]), params,
                                    phase="bench", replicate=r) for r in range(12)]
-    report["repose12_cotcal_no_audit_jobs1_s"] = round(best_of(3, lambda: pipeline_time(audit_off, exe, 1)), 3)
-    report["repose_per_run_ratio_no_audit_jobs1"] = round(
-        report["repose12_cotcal_no_audit_jobs1_s"] / report["repose12_bare_jobs1_s"], 3)
+    with tempfile.TemporaryDirectory() as tmp:
+        dirs = write_decks(rspecs, Path(tmp))
+        report["repose12_bare_default_mpi_jobs2_s"] = round(best_of(3, lambda: bare_runs(dirs, exe, 2, False)), 3)
+        for jobs in (1, 2):
+            paired(report, f"repose12_jobs{jobs}", lambda j=jobs: bare_runs(dirs, exe, j),
+                   lambda j=jobs: pipeline_time(rspecs, exe, j))
+        paired(report, "repose12_no_audit_jobs1", lambda: bare_runs(dirs, exe, 1),
+               lambda: pipeline_time(audit_off, exe, 1))
     # where the per-run time goes, stage by stage on the worker thread (median of 3 batches)
     stages = report.nest("per_run_ms")
     for label, batch in (("drop", specs), ("repose", rspecs), ("repose_no_audit", audit_off)):

@@ -93,9 +93,10 @@ def test_smoke_campaign_runs_every_stage_and_resumes(tmp_path, liggghts_executab
     again = CliRunner().invoke(app, ["calibrate", "repose", str(CASE), "--out", str(out),
                                      "--no-progress", "--json", *SMOKE])
     assert json.loads(again.stdout)["runs"]["run_now"] == 0
-    # `cotcal run repose` is the same campaign (all stages) through the generic command
+    # `cotcal run repose` is the same campaign (all stages) through the generic command (the
+    # plots were checked above: not drawn a third time)
     run = CliRunner().invoke(app, ["run", "repose", str(CASE), "--out", str(out),
-                                   "--no-progress", "--json", *SMOKE_SET,
+                                   "--no-progress", "--no-plots", "--json", *SMOKE_SET,
                                    "--set", "tests.repose.replicates=1"])
     assert json.loads(run.stdout)["runs"]["run_now"] == 0, run.output
     # ... and exits as `calibrate` does: by the campaign's status, not because screening runs past

@@ -266,8 +266,8 @@ def test_shared_seed_effect_recovers_a_known_intraclass_correlation():
 
 
 def test_campaign_seed_selects_a_disjoint_set_of_insertion_seeds(case, tmp_path):
-    run_calibration(case, tmp_path / "s0", evaluate=fake(), stage="screen")
-    run_calibration(case, tmp_path / "s1", evaluate=fake(), stage="screen", seed=1)
+    run_calibration(case, tmp_path / "s0", evaluate=fake(), stage="screen", plots=False)
+    run_calibration(case, tmp_path / "s1", evaluate=fake(), stage="screen", seed=1, plots=False)
     s0 = set(pd.read_csv(tmp_path / "s0" / "screen" / "runs.csv")["replicate"])
     s1 = set(pd.read_csv(tmp_path / "s1" / "screen" / "runs.csv")["replicate"])
     assert s0 == {0, 1, 2} and s1 == {SEED_STRIDE + r for r in (0, 1, 2)}
@@ -305,7 +305,7 @@ def _biased_verification(offset_deg: float):
 
 def test_a_missed_verification_is_not_ok(case, tmp_path):
     """Held-out check #16.1: a verification outside tolerance must not report success."""
-    summary = run_calibration(case, tmp_path, evaluate=_biased_verification(-3.0))
+    summary = run_calibration(case, tmp_path, evaluate=_biased_verification(-3.0), plots=False)
     ver = summary["verification"]
     assert ver["rel_error_pct"] > ver["tolerance_pct"] and not ver["within_tolerance"]
     assert summary["status"] == "not_verified"
@@ -318,7 +318,7 @@ def test_a_missed_verification_is_not_ok(case, tmp_path):
 
 
 def test_a_hit_verification_is_ok_and_verified(case, tmp_path):
-    summary = run_calibration(case, tmp_path, evaluate=fake())
+    summary = run_calibration(case, tmp_path, evaluate=fake(), plots=False)
     assert summary["status"] == "ok" and summary["verification"]["within_tolerance"]
     card = json.loads((tmp_path / "material-card.json").read_text())
     assert card["status"] == "calibrated" and card["verification"]["verified"] is True
