@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 
+from cotcal.core_slots import SLOTS_DIR_ENV, SLOTS_ENV, core_slots
 from tests.conftest import ROOT
 
 pytestmark = pytest.mark.liggghts
@@ -88,10 +89,17 @@ def test_interrupted_campaign_resumes_without_rerunning(tmp_path, sig, liggghts_
 
 def test_second_cotcal_on_the_same_campaign_is_refused(tmp_path, liggghts_executable):
     out = tmp_path / "campaign"
-    first = subprocess.Popen(_cotcal(out), cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    # the first campaign gets one core slot; holding it keeps that campaign running (waiting for
+    # its next run, its lock held) for as long as the second needs to start: without it, the 12
+    # runs could finish within the second's Python start-up and the second would rightly succeed
+    env = {**os.environ, SLOTS_DIR_ENV: str(tmp_path / "slots"), SLOTS_ENV: "1"}
+    first = subprocess.Popen(_cotcal(out), cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                             env=env)
     try:
         _wait_for_results(first, out, 1)
-        second = subprocess.run(_cotcal(out), cwd=ROOT, capture_output=True, timeout=60)
+        with core_slots(1, env):
+            second = subprocess.run(_cotcal(out), cwd=ROOT, capture_output=True, timeout=60, env=env)
+            assert first.poll() is None, "the first campaign ended while its core was held"
         assert second.returncode == 6
         assert b"is in use by cotcal (pid" in second.stderr and b"Traceback" not in second.stderr
     finally:
