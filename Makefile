@@ -4,6 +4,9 @@ VENV  := .venv
 PY    := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 # The environment is uv.lock, installed exactly (`uv sync --frozen`); `make lock` refreshes it.
+# --compile-bytecode: uv does not write .pyc files otherwise, and every test worker and cotcal
+# subprocess of a fresh clone then compiles numpy, scipy, pandas, sklearn... on import (~30 %
+# more CPU in the first test run).
 UV_VERSION := 0.13.8
 UV    := .uv/bin/uv
 export UV_PROJECT_ENVIRONMENT := $(abspath $(VENV))
@@ -26,7 +29,7 @@ $(STAMP): pyproject.toml uv.lock | $(UV)
 	  echo "installing LIGGGHTS (Debian package liggghts)"; \
 	  $(if $(filter 0,$(shell id -u)),,sudo) apt-get update -qq && \
 	  $(if $(filter 0,$(shell id -u)),,sudo) env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq liggghts; }
-	$(UV) sync --frozen --extra test --extra dask --python python3
+	$(UV) sync --frozen --compile-bytecode --extra test --extra dask --python python3
 	@touch $(STAMP)
 
 # Refresh the lock to the newest releases, then run the suite on it before committing uv.lock.
