@@ -60,6 +60,7 @@ def execute_point(spec: PointSpec, out_dir: str, settings: runner.RunnerSettings
         (run_dir / name).write_text(text)
     write_json_atomic(run_dir / PARAMS_NAME, {"test": spec.test, "point_id": spec.point_id,
                                               "labels": spec.labels,
+                                              "measure_version": spec.measure_version,
                                               "measure_options": spec.measure_options})
     record = runner.run_liggghts(run_dir, settings)
     if STOP.is_set():
@@ -67,6 +68,7 @@ def execute_point(spec: PointSpec, out_dir: str, settings: runner.RunnerSettings
     result: dict[str, Any] = {
         "point_id": spec.point_id,
         "test": spec.test,
+        "measure_version": spec.measure_version,
         "labels": spec.labels,
         "wall_s": round(record.wall_s, 4),
         "returncode": record.returncode,
@@ -75,8 +77,8 @@ def execute_point(spec: PointSpec, out_dir: str, settings: runner.RunnerSettings
     }
     if record.completed:
         try:
-            responses, warnings = get_test(spec.test).measure(run_dir, spec.measure_options,
-                                                              log=record.log)
+            responses, warnings = get_test(spec.test).measure(
+                run_dir, {**spec.measure_options, **spec.output_options}, log=record.log)
             result.update(status="ok", reason="", responses=responses)
             result["warnings"] += warnings
         except CotcalError as err:  # ParseError / MeasurementError: the run is unusable

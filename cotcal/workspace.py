@@ -31,17 +31,28 @@ class PointSpec:
 
     ``labels`` are the columns this point contributes to ``results.csv`` (factor values, setup,
     replicate, seed, phase); ``files`` maps file names in the run directory to their text.
+    The point's identity (:attr:`point_id`) is its test, inputs, ``measure_options`` and
+    ``measure_version``; ``output_options`` shape only what is written beside the result (audit
+    images), so a point measured without them stays done when they change.
+
+    ``measure_version``: bumped by a virtual test whenever its measurement of the same files
+    changes (a new flank fit), so that a resumed campaign never mixes results of two extractors:
+    its points get new directories and are run again. Version 1 leaves the hash as it was.
     """
 
     test: str
     labels: dict[str, Any]
     files: dict[str, str]
     measure_options: dict[str, Any] = field(default_factory=dict)
+    output_options: dict[str, Any] = field(default_factory=dict)
+    measure_version: int = 1
 
     @property
     def point_id(self) -> str:
         digest = hashlib.sha1()
         digest.update(self.test.encode())
+        if self.measure_version != 1:
+            digest.update(f"measure_version={self.measure_version}".encode())
         digest.update(json.dumps(self.measure_options, sort_keys=True).encode())
         for name in sorted(self.files):
             digest.update(b"\0" + name.encode() + b"\0" + self.files[name].encode())

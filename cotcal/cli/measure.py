@@ -100,7 +100,7 @@ def repose(
         list[int] | None,
         typer.Option("--type", help="only particles of this type (repeatable; default: all)"),
     ] = None,
-    views: Annotated[int, typer.Option("--views", help="viewing azimuths over 180°")] = 4,
+    views: Annotated[int, typer.Option("--views", help="viewing azimuths over 180° (8, as the repose test)")] = 8,
     base_z: Annotated[
         float | None,
         typer.Option("--base-z", help="base plane height in m (default: lowest particle bottom)", show_default=False),
@@ -152,6 +152,15 @@ def repose(
     else:
         warnings.append("dump has no vx vy vz columns: moving particles were not left out")
     d = snap.data
+    # as the repose test: a pile needs a second layer (a sphere resting on others); a single
+    # layer's outlines have "flanks" of a few degrees in some views
+    zk, rk = d["z"][keep], d["radius"][keep]
+    base = float(np.min(zk - rk)) if base_z is None else base_z
+    if not np.any(zk - rk - base > 0.5 * rk):
+        tall = float(np.max(zk + rk) - base) / (2 * float(np.median(rk)))
+        raise MeasurementError(
+            f"{dump}: not a heap: none of its {int(keep.sum())} particles rests on others (one "
+            f"layer on the base); the heap is {tall:.1f} particle diameters tall")
     result = repose_angle(
         d["x"][keep],
         d["y"][keep],

@@ -61,9 +61,11 @@ class ReposeTest(_Strict):
     settle_hold: PositiveFloat = Field(0.5, description="s the speed must stay below it")
     check_interval: PositiveFloat = Field(0.05, description="s between settle checks")
     max_time: PositiveFloat = Field(10.0, description="s of simulated time at most")
-    n_views: Annotated[int, Field(ge=1)] = 4
-    audit_images: bool = Field(
-        True, description="write audit.png per run (~5 ms each, drawn with Pillow)")
+    n_views: Annotated[int, Field(ge=1)] = 8
+    audit_images: bool = Field(True, description="write audit.png for some runs (audit_every)")
+    audit_every: Annotated[int, Field(ge=1)] = Field(
+        8, description="one run in N draws its audit.png (seed index a multiple of N; 1 = every "
+        "run; ~12 ms each); any run's can be drawn later: cotcal measure repose RUN_DIR/final.dump --plot audit.png")
     flank: tuple[Annotated[float, Field(ge=0, le=1)], Annotated[float, Field(ge=0, le=1)]] = (
         0.2, 0.8)
     target_angle_deg: Annotated[float, Field(gt=0, lt=90)] = 47.46

@@ -338,6 +338,11 @@ def tray(size_xy: tuple[float, float], rim: float = RIM_HEIGHT):
     return meshes.merge(*parts)
 
 
+#: Version of :func:`measure` (see :class:`~cotcal.workspace.PointSpec`): 2 = the tangent
+#: (anchored upper hull) flank fit of 2026-12-17.
+MEASURE_VERSION = 2
+
+
 def make_point(case: Case, params: dict[str, float], *, phase: str, replicate: int = 0,
                labels: dict[str, Any] | None = None, audit: bool = True) -> PointSpec:
     """A repose run at ``params`` (the four factors, natural units) for one replicate."""
@@ -353,11 +358,15 @@ def make_point(case: Case, params: dict[str, float], *, phase: str, replicate: i
     all_labels.update(labels or {})
     options = {"n_particles": context["n_particles"], "outlet_z": test.outlet_height,
                "plate_half": [test.plate_size[0] / 2, test.plate_size[1] / 2],
-               "n_views": test.n_views, "flank": list(test.flank), "audit": audit and test.audit_images,
+               "n_views": test.n_views, "flank": list(test.flank),
                "settle_speed": test.settle_speed, "hold_chunks": context["hold_chunks"],
                "max_overlap_ratio": test.max_overlap_ratio,
                "soft_overlap_ratio": test.soft_overlap_ratio}
-    return PointSpec(test=NAME, labels=all_labels, files=files, measure_options=options)
+    # one run in audit_every draws its audit.png (by seed index: spread over the design points);
+    # every run's would cost more than the rest of cotcal's per-run work (~12 ms of ~25 ms)
+    drawn = audit and test.audit_images and replicate % test.audit_every == 0
+    return PointSpec(test=NAME, labels=all_labels, files=files, measure_options=options,
+                     output_options={"audit": drawn}, measure_version=MEASURE_VERSION)
 
 
 # ----------------------------------------------------------------------------- measurement

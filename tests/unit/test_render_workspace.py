@@ -91,3 +91,27 @@ def test_a_reused_point_carries_the_labels_of_the_campaign_that_asks_for_it(tmp_
                                                 "labels": earlier.labels, "responses": {}})
     result = execute_point(later, str(tmp_path), RunnerSettings("/nonexistent/liggghts"))
     assert result["cached"] and result["labels"] == later.labels
+
+
+def test_audit_images_are_drawn_for_one_run_in_audit_every_and_leave_the_point_id_alone(cotton_case_path):
+    from cotcal.vtests import repose
+
+    params = {"restitution": 0.4, "rolling_friction": 0.16, "static_friction": 0.88,
+              "cohesion_energy_density": 1000.0}
+    case = load_case(cotton_case_path)
+    drawn = [repose.make_point(case, params, phase="p", replicate=r).output_options["audit"]
+             for r in range(17)]
+    assert [r for r, d in enumerate(drawn) if d] == [0, 8, 16]
+    every = load_case(cotton_case_path, ["tests.repose.audit_every=1"])
+    assert all(repose.make_point(every, params, phase="p", replicate=r).output_options["audit"]
+               for r in range(3))
+    # an audit image is an output, not an input: switching it off keeps the run's identity
+    off = load_case(cotton_case_path, ["tests.repose.audit_images=false"])
+    assert repose.make_point(off, params, phase="p", replicate=0).point_id == \
+        repose.make_point(case, params, phase="p", replicate=0).point_id
+
+
+def test_a_new_measure_version_gives_the_point_a_new_directory():
+    base = dict(test="t", labels={}, files={"in.liggghts": "run 1\n"}, measure_options={"a": 1})
+    assert PointSpec(**base).point_id == PointSpec(**base, measure_version=1).point_id
+    assert PointSpec(**base).point_id != PointSpec(**base, measure_version=2).point_id

@@ -51,7 +51,7 @@ def test_repose_recovers_known_angle(tmp_path, angle, noise):
     assert {"angle_deg", "left_deg", "right_deg", "per_view", "n_particles", "warnings"} <= set(out)
     assert out["angle_deg"] == pytest.approx(angle, abs=0.3)
     assert out["n_particles"] == x.size
-    assert len(out["per_view"]) == 4 and out["timestep"] == 1000
+    assert len(out["per_view"]) == 8 and out["timestep"] == 1000
     assert out["warnings"] == []
 
 
