@@ -40,6 +40,7 @@ def repose(
     timeout: Annotated[float | None, typer.Option(help="per-run timeout, s")] = None,
     retry_failed: Annotated[bool, typer.Option(help="re-run points recorded as failed")] = False,
     progress: Annotated[bool, typer.Option(help="progress on stderr (a bar on a terminal, else lines)")] = True,
+    plots: Annotated[bool, typer.Option(help="--strategy paper: write the stages' PNG plots")] = True,
     strategy: Annotated[str, typer.Option(
         help="paper: the paper's staged protocol (screen, ascent, Box–Behnken, fit, verify); "
              "sequential: space-filling start + Gaussian-process surrogate batches + a sequential "
@@ -104,7 +105,7 @@ def repose(
     summary = run_calibration(loaded, out_dir, settings,
                               executor=LocalExecutor(jobs or os.cpu_count() or 1), stage=stage,
                               progress=progress, replicates=replicates,
-                              retry_failed=retry_failed, seed=seed)
+                              retry_failed=retry_failed, seed=seed, plots=plots)
     if json_out:
         emit_json(summary)
     else:

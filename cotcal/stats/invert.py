@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -14,6 +15,8 @@ from cotcal.stats.rsm import RSMFit
 __all__ = ["Solution", "invert_rsm", "reachable_range"]
 
 _N_RANDOM_STARTS = 24
+#: Up to this many free factors the box extremes are found exactly, face by face (3^k solves).
+_MAX_FACE_FACTORS = 8
 _SEED = 20260714
 
 
@@ -131,7 +134,39 @@ def _starts(lower: np.ndarray, upper: np.ndarray) -> list[np.ndarray]:
 
 
 def _extreme(problem: _Problem, lower, upper, sign: float) -> tuple[float, np.ndarray]:
-    """Minimum of ``sign * prediction`` over the box; returns (prediction, z)."""
+    """Minimum of ``sign * prediction`` over the box; returns (prediction, z).
+
+    Exact for a quadratic: the optimum over a box lies at a stationary point of the quadratic
+    restricted to some face (each free factor at its lower bound, its upper bound, or free), so
+    every face's stationary point inside the box is evaluated: 3^k tiny linear solves (81 for
+    the paper's four factors, ~1 ms). Multistart L-BFGS-B (25 starts, ~0.3 s) only beyond
+    :data:`_MAX_FACE_FACTORS` factors."""
+    if len(lower) > _MAX_FACE_FACTORS:
+        return _extreme_multistart(problem, lower, upper, sign)
+    free = np.asarray(problem.free)
+    b_lin = problem.b + 2.0 * problem.B @ problem.base  # gradient at base, over all factors
+    quad = problem.B[np.ix_(free, free)]
+    lin = b_lin[free]
+    best_value, best_z = np.inf, None
+    for choice in itertools.product((0, 1, 2), repeat=len(free)):
+        state = np.asarray(choice)
+        z = np.where(state == 0, lower, upper).astype(float)
+        moving = state == 2
+        if moving.any():
+            fixed = ~moving
+            # d/dz_m of z·Bz + lin·z = 0 on the face: 2 B_mm z_m = −(lin_m + 2 B_mf z_f)
+            rhs = -(lin[moving] + 2.0 * quad[np.ix_(moving, fixed)] @ z[fixed])
+            z_m = np.linalg.lstsq(2.0 * quad[np.ix_(moving, moving)], rhs, rcond=None)[0]
+            if np.any(z_m < lower[moving] - 1e-12) or np.any(z_m > upper[moving] + 1e-12):
+                continue
+            z[moving] = z_m
+        value = sign * problem.value(z)
+        if value < best_value:
+            best_value, best_z = value, z
+    return sign * best_value, best_z
+
+
+def _extreme_multistart(problem: _Problem, lower, upper, sign: float) -> tuple[float, np.ndarray]:
     best_value, best_z = np.inf, None
     box = list(zip(lower, upper, strict=True))
     for start in _starts(lower, upper):

@@ -91,7 +91,7 @@ def test_smoke_campaign_runs_every_stage_and_resumes(tmp_path, liggghts_executab
     assert elapsed < 120, f"smoke campaign took {elapsed:.0f} s"
     # rerunning resumes from the point store: nothing is simulated again
     again = CliRunner().invoke(app, ["calibrate", "repose", str(CASE), "--out", str(out),
-                                     "--no-progress", "--json", *SMOKE])
+                                     "--no-progress", "--no-plots", "--json", *SMOKE])
     assert json.loads(again.stdout)["runs"]["run_now"] == 0
     # `cotcal run repose` is the same campaign (all stages) through the generic command (the
     # plots were checked above: not drawn a third time)

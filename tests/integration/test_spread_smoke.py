@@ -140,6 +140,9 @@ def _root_case():
     return ROOT / "cases" / "cotton.toml"
 
 
+#: The contract needs six complete runs, not the smoke run's delivery: less material, less time
+CONTRACT = ["tests.spread.total_mass=0.15", "tests.spread.max_vibration_time=0.8"]
+
 CHECKS = [  # the test's checks on itself, at the one condition, 2 seeds each
     "tests.spread.sensitivity.condition=c25_15",
     "tests.spread.sensitivity.variants=[{name='no_cohesion',"
@@ -162,7 +165,7 @@ def test_campaign_output_contract(liggghts_executable, tmp_path):
             "--set", "tests.spread.replicates=2"]
     for item in CHECKS:
         args += ["--set", item]
-    for item in SMOKE:
+    for item in [*SMOKE, *CONTRACT]:
         args += ["--set", item]
     outcome = CliRunner().invoke(app, args)
     # every run succeeded, but one condition cannot validate (no effect of the bench): a miss,

@@ -120,3 +120,22 @@ def test_reversed_coding_gives_same_natural_solution():
     one = invert_rsm(ascending, 3.0).solution
     two = invert_rsm(reversed_a, 3.0).solution
     assert one == pytest.approx(two, abs=1e-6)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_reachable_range_of_a_saddle_is_the_exact_box_extreme(seed):
+    # an indefinite quadratic in three factors: its extremes sit on edges or faces of the box,
+    # where a multistart search can stop short; a dense grid bounds them from inside
+    rng = np.random.default_rng(seed)
+    coded = np.array(np.meshgrid(*[[-1.0, 0.0, 1.0]] * 3)).reshape(3, -1).T
+    coded = np.vstack([coded, rng.uniform(-1, 1, (20, 3))])
+    frame = pd.DataFrame(coded, columns=["a", "b", "c"])
+    a, b, c = coded.T
+    frame["y"] = 1 + 0.3 * a - 0.2 * b + a**2 - 1.5 * b**2 + 0.8 * a * c - c**2 + rng.normal(0, 1e-3, len(a))
+    fit = fit_quadratic(frame, ["a", "b", "c"], "y")
+    low, high = reachable_range(fit)
+    grid = np.array(np.meshgrid(*[np.linspace(-1, 1, 61)] * 3)).reshape(3, -1).T
+    values = np.asarray(fit.predict(pd.DataFrame(grid, columns=["a", "b", "c"])), float)
+    step = 2 / 60  # a grid misses the optimum by at most ~|gradient| · step
+    assert values.min() - 0.2 * step <= low <= values.min() + 1e-12
+    assert values.max() - 1e-12 <= high <= values.max() + 0.2 * step
