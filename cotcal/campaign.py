@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from cotcal import __version__
+from cotcal.errors import ConfigError
 from cotcal.pipeline import BatchOutcome, Executor, run_points
 from cotcal.runner import RunnerSettings
 from cotcal.vtests.sweep import SweepSetup
@@ -223,8 +224,11 @@ def run_test_campaign(test: str, case, out_dir: Path, settings: RunnerSettings, 
     calibration strategy (:data:`STRATEGIES`), a validation through its campaign
     (:data:`VALIDATIONS`). Used by ``cotcal run`` and ``cotcal reproduce`` alike."""
     from cotcal.config import case_hash, case_path
-    from cotcal.vtests import get_test
+    from cotcal.vtests import custom_name, get_test
 
+    if custom_name(test, case) is not None:
+        raise ConfigError(f"{test} is a case-defined test: it has no calibration campaign of its "
+                          f"own; run it with `cotcal simulate {test} CASE`")
     driver = campaign_driver(test)
     if driver is not None:
         return driver.run_campaign(case, out_dir, settings, executor=executor, progress=progress,
@@ -265,7 +269,7 @@ def plan_test(test: str, case) -> list[dict]:
     """Rows of ``cotcal plan``: one per setup (sweep tests) or per strategy stage (repose)."""
     from cotcal.vtests import get_test
 
-    module = get_test(test)
+    module = get_test(test, case)
     strategy = strategy_for(test)
     if strategy is None:
         return module.plan(case)

@@ -217,3 +217,73 @@ def vertical_gate(x: float, width: float, *, bottom_z: float, top_z: float) -> m
     """
     hy = width / 2.0
     return _quad((x, -hy, bottom_z), (x, hy, bottom_z), (x, hy, top_z), (x, -hy, top_z))
+
+
+# ----------------------------------------------------------------------------- case-defined tests
+def cylinder(diameter: float, height: float, *, bottom_z: float = 0.0, closed_bottom: bool = False,
+             segments: int = 48) -> meshio.Mesh:
+    """Vertical open tube round the z axis (a lifting cylinder), or a cup with ``closed_bottom``.
+
+    ``2 · segments`` wall triangles, plus ``segments`` floor triangles for a cup; metres.
+    """
+    tube = funnel(diameter, 0.0, height, outlet_z=bottom_z, segments=segments)
+    if not closed_bottom:
+        return tube
+    phi = 2.0 * np.pi * np.arange(segments) / segments
+    ring = np.column_stack([np.cos(phi), np.sin(phi), np.zeros(segments)]) * [
+        diameter / 2, diameter / 2, 0.0] + [0.0, 0.0, bottom_z]
+    pts = np.vstack([[[0.0, 0.0, bottom_z]], ring])
+    i = np.arange(segments) + 1
+    floor = meshio.Mesh(pts, [("triangle", np.column_stack([np.zeros(segments, int), i,
+                                                              i % segments + 1]))])
+    return merge(tube, floor)
+
+
+def _generators():
+    from cotcal.specs import REQUIRED, Setting
+
+    length = "m"
+    return {
+        "rectangle": (lambda center, size: rectangle(center, size), {
+            "center": Setting("vector3", [0.0, 0.0, 0.0], "centre, m"),
+            "size": Setting("size2", REQUIRED, "[length x, width y], m")}),
+        "box": (lambda center, size: box(center, size), {
+            "center": Setting("vector3", [0.0, 0.0, 0.0], "centre, m"),
+            "size": Setting("size3", REQUIRED, "[lx, ly, lz], m (a closed box)")}),
+        "funnel": (lambda outlet_diameter, cone_half_angle_deg, height, outlet_z: funnel(
+            outlet_diameter, cone_half_angle_deg, height, outlet_z=outlet_z), {
+            "outlet_diameter": Setting("positive", REQUIRED, length),
+            "cone_half_angle_deg": Setting("nonnegative", REQUIRED, "wall from the vertical, deg"),
+            "height": Setting("positive", REQUIRED, length),
+            "outlet_z": Setting("float", 0.0, "height of the outlet plane, m")}),
+        "cylinder": (lambda diameter, height, bottom_z, closed_bottom: cylinder(
+            diameter, height, bottom_z=bottom_z, closed_bottom=closed_bottom), {
+            "diameter": Setting("positive", REQUIRED, length),
+            "height": Setting("positive", REQUIRED, length),
+            "bottom_z": Setting("float", 0.0, "height of the lower rim, m"),
+            "closed_bottom": Setting("bool", False, "true: a cup (a floor at bottom_z)")}),
+    }
+
+
+def generated_mesh(table: dict) -> meshio.Mesh:
+    """The mesh a case's ``{generator = "...", ...settings}`` table describes (settings checked
+    by :func:`check_generator`)."""
+    settings = dict(table)
+    function, _ = _generators()[settings.pop("generator")]
+    return function(**check_generator(table)[1])
+
+
+def check_generator(table: dict) -> tuple[str, dict]:
+    """(generator name, checked settings) of a mesh table, or ValueError naming what is wrong."""
+    from cotcal.specs import check_settings
+
+    generators = _generators()
+    name = table.get("generator")
+    if name not in generators:
+        raise ValueError(f"unknown mesh generator {name!r}; known: {', '.join(generators)} "
+                         "(or give an STL file beside the case as a string)")
+    settings = {k: v for k, v in table.items() if k != "generator"}
+    checked = check_settings(f"mesh generator {name!r}", generators[name][1], settings)
+    if name == "funnel" and not checked["cone_half_angle_deg"] < 90:
+        raise ValueError("mesh generator 'funnel', setting `cone_half_angle_deg`: expected < 90")
+    return name, checked

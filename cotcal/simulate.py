@@ -12,6 +12,9 @@ output contract of every campaign: ``OUT/runs/<hash>/`` (resumable point store),
 - ``drop`` / ``incline`` / ``roll``: one run per setup at the case's value of the setup's factor
   (``pairs.<specimen>-<plate>.<factor>``). These decks draw no random numbers: a replicate would
   be the same run (same hash), so one run per setup is made and its sd is 0.
+- a case-defined test (``[tests.custom.<name>]``, :mod:`cotcal.vtests.custom`): ``replicates``
+  seed sets from the same block as repose (or one run when ``seeds_per_run = 0``), responses
+  keyed by the section's response names.
 - ``spread`` is a multi-condition validation with its own campaign (``cotcal run spread``).
 
 Failed runs are kept (results.csv, ``runs``), counted, and left out of the statistics.
@@ -92,9 +95,16 @@ def plan_simulation(test: str, case: Case, replicates: int, seed: int = 0) -> Pl
     if test == "spread":
         raise ConfigError("cotcal simulate does not run spread: it is a multi-condition validation "
                           "with its own campaign; use `cotcal run spread CASE`")
+    from cotcal.vtests import custom_name
+
+    own = custom_name(test, case)
+    if own is not None:
+        return _plan_custom(own, case, replicates, seed)
     if test not in SIMULATED:
+        mine = ", ".join(case.tests.custom)
         raise ConfigError(f"unknown virtual test {test!r}; cotcal simulate runs "
-                          f"{', '.join(SIMULATED)} (spread: `cotcal run spread`)")
+                          f"{', '.join(SIMULATED)} (spread: `cotcal run spread`)"
+                          + (f" and this case's own: {mine}" if mine else ""))
     if test == "repose":
         return _plan_repose(case, replicates, seed)
     return _plan_sweep_test(test, case, replicates)
@@ -125,6 +135,33 @@ def _plan_repose(case: Case, replicates: int, seed: int) -> Plan:
     return Plan("repose", {f"{prefix}.{f}": v for f, v in params.items()},
                 [Group(None, tuple(repose.RESPONSES), specs)], deterministic=False,
                 notes=warnings)
+
+
+def _plan_custom(name: str, case: Case, replicates: int, seed: int) -> Plan:
+    """A case-defined test: ``replicates`` seed sets, or one run if its deck draws no random
+    numbers (``seeds_per_run = 0``)."""
+    from cotcal.vtests import custom
+
+    test = custom.section(case, name)
+    deterministic = test.seeds_per_run == 0
+    notes = []
+    if deterministic:
+        if replicates > 1:
+            notes.append(f"{name} draws no random numbers (seeds_per_run = 0): {replicates} "
+                         "replicates would be identical runs; one run was made (sd 0)")
+        specs = [custom.make_point(case, name, phase="simulate", labels={"point": "simulate"})]
+    else:
+        if replicates > SEED_STRIDE:
+            raise ConfigError(f"--replicates {replicates}: at most {SEED_STRIDE} (one seed block)")
+        first = seed_base(seed)
+        if first + replicates - 1 > max_replicate(test.seeds_per_run):
+            raise ConfigError(f"{case_path(case)}: tests.custom.{name}.seeds_per_run = "
+                              f"{test.seeds_per_run} is too many for replicate "
+                              f"{first + replicates - 1} (seeds pass 2^31); use fewer")
+        specs = [custom.make_point(case, name, phase="simulate", replicate=first + i,
+                                   labels={"point": "simulate"}) for i in range(replicates)]
+    return Plan(custom.PREFIX + name, {}, [Group(None, tuple(test.responses), specs)],
+                deterministic=deterministic, notes=notes)
 
 
 def _plan_sweep_test(test: str, case: Case, replicates: int) -> Plan:
@@ -169,6 +206,7 @@ def run_simulation(test: str, case: Case, out: Path, settings: RunnerSettings, *
     from cotcal.campaign import results_frame
 
     plan = plan_simulation(test, case, replicates, seed)
+    test = plan.test  # a case-defined test by its full name, custom.<name>
     out = Path(out)
     specs = [s for g in plan.groups for s in g.specs]
     with CampaignLock(out):

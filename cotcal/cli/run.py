@@ -13,9 +13,14 @@ from cotcal.cli.common import CaseArg, JsonOpt, LiggghtsOpt, SetOpt, UseOpt, emi
 
 @handle_errors
 def plan(case: CaseArg,
-         test: Annotated[str, typer.Argument(help="virtual test: drop | incline | roll | repose | spread")],
+         test: Annotated[str, typer.Argument(help="virtual test: drop | incline | roll | repose | "
+                                                  "spread, or one of the case's [tests.custom.<name>]")],
          set_: SetOpt = None, json_out: JsonOpt = False) -> None:
     """Show what `cotcal run TEST CASE` will cost: runs, atoms, time step, steps, wall time, disk.
+
+    A case-defined test ([tests.custom.<name>]) shows what `cotcal simulate` will run: its
+    replicates and time step; wall time and disk when the section gives expected_particles and
+    simulated_time (else nan).
 
     Example: cotcal plan cases/cotton.toml drop
     """
@@ -90,7 +95,7 @@ def run(
     from cotcal.vtests import get_test
 
     loaded = load_case(case, calibrated_overrides(use) + list(set_ or []))
-    module = get_test(test)
+    module = get_test(test, loaded)
     settings = runner_settings(loaded, liggghts, timeout)
     out_dir = out or Path("campaigns") / loaded.case.name / test
     summary = run_test_campaign(

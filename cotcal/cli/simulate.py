@@ -13,12 +13,14 @@ from cotcal.cli.common import CaseArg, JsonOpt, LiggghtsOpt, SetOpt, UseOpt, emi
 
 @handle_errors
 def simulate(
-    test: Annotated[str, typer.Argument(help="virtual test: repose | drop | incline | roll",
+    test: Annotated[str, typer.Argument(help="virtual test: repose | drop | incline | roll, or "
+                                             "one of the case's [tests.custom.<name>]",
                                         show_default=False)],
     case: CaseArg,
     replicates: Annotated[int | None, typer.Option(
-        min=1, help="repose: runs (insertion seeds) [default: the case's tests.repose.replicates]; "
-                    "drop/incline/roll are deterministic: one run per setup whatever N")] = None,
+        min=1, help="repose: runs (insertion seeds) [default: the case's tests.repose.replicates; "
+                    "a case-defined test: its replicates]; drop/incline/roll are deterministic: "
+                    "one run per setup whatever N")] = None,
     seed: Annotated[int, typer.Option(
         min=0, max=9, help="seed block 0–9 (repose): replicate numbers 1 500 000 + 10 000·SEED …, "
                            "disjoint from every calibration strategy's seeds")] = 0,
@@ -42,6 +44,10 @@ def simulate(
     tests: <setup>.<response>, e.g. <setup>.rebound_height_mm). Failed runs are recorded,
     counted and left out of the statistics.
 
+    A case-defined test ([tests.custom.<name>] with its own Jinja template and extractors, see
+    the README's "Your own virtual test") runs its replicates, each with its own seeds;
+    its responses are keyed by the names in its [tests.custom.<name>.responses].
+
     Writes OUT/runs/<hash>/ (reused by a rerun), OUT/results.csv and OUT/summary.json
     (--json prints it: test, case, parameters, responses {n, mean, sd, ci95}, runs).
     Exit status: 0 every run ok, 1 some runs failed, 2 bad input.
@@ -57,7 +63,11 @@ def simulate(
 
     loaded = load_case(case, calibrated_overrides(use) + list(set_ or []))
     if replicates is None:
-        replicates = loaded.section("repose").replicates if test == "repose" else 1
+        from cotcal.vtests import custom_name
+
+        own = custom_name(test, loaded)
+        replicates = (loaded.section("repose").replicates if test == "repose"
+                      else loaded.tests.custom[own].replicates if own is not None else 1)
     plan_simulation(test, loaded, replicates, seed)  # refuse bad input before LIGGGHTS is looked up
     settings = runner_settings(loaded, liggghts, timeout)
     out_dir = out or Path("campaigns") / loaded.case.name / f"simulate-{test}"

@@ -15,6 +15,7 @@ from cotcal.config.case import (
     case_hash,
     case_path,
 )
+from cotcal.config.custom import CustomTest, ResponseSpec
 from cotcal.config.loading import (
     calibrated_overrides,
     case_with,
@@ -35,7 +36,8 @@ from cotcal.config.spread import (
 from cotcal.config.sweeps import DropSetup, DropTest, InclineSetup, InclineTest, RollSetup, RollTest
 
 __all__ = [
-    "Case", "CaseInfo", "DropSetup", "DropTest", "Fraction", "InclineSetup", "InclineTest",
+    "Case", "CaseInfo", "CustomTest", "DropSetup", "DropTest", "Fraction", "InclineSetup",
+    "InclineTest", "ResponseSpec",
     "LiggghtsSettings", "Material", "NonNegativeFloat", "PairProperties", "PositiveFloat",
     "ReferenceValue", "ReposeFactors", "ReposeTest", "RollSetup", "RollTest", "SizeClass",
     "SpreadCondition", "SpreadModulusCheck", "SpreadSensitivity", "SpreadTest", "SpreadVariant",

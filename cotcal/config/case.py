@@ -7,6 +7,7 @@ from typing import Annotated
 from pydantic import Field, model_validator
 
 from cotcal.config.base import PositiveFloat, _Strict
+from cotcal.config.custom import CustomTest, check_custom_references
 from cotcal.config.materials import Material, PairProperties
 from cotcal.config.repose import ReposeTest
 from cotcal.config.spread import SpreadTest
@@ -32,6 +33,8 @@ class Tests(_Strict):
     roll: RollTest | None = None
     repose: ReposeTest | None = None
     spread: SpreadTest | None = None
+    #: case-defined tests, ``[tests.custom.<name>]`` (:mod:`cotcal.config.custom`)
+    custom: dict[str, CustomTest] = {}
 
 
 class LiggghtsSettings(_Strict):
@@ -94,6 +97,7 @@ class Case(_Strict):
                 if setup not in known:
                     raise ValueError(f"[reference.{test_name}.{setup}]: no setup {setup!r} in "
                                      f"[tests.{test_name}] (setups: {', '.join(known) or 'none'})")
+        check_custom_references(self.tests.custom, self.materials, self.pairs)
         for test_name, roles in _MATERIAL_ROLES.items():
             test = getattr(self.tests, test_name)
             for role in roles if test else ():

@@ -15,6 +15,7 @@ from typing import Any
 from pydantic import BaseModel, ValidationError
 
 from cotcal.config.case import Case, case_hash, case_path
+from cotcal.config.custom import check_custom_files
 from cotcal.errors import ConfigError, MissingExecutable
 
 
@@ -174,6 +175,7 @@ def load_case(path: str | os.PathLike, overrides: list[str] | None = None) -> Ca
         raise ConfigError(f"{path}: " + " ".join(shown) + more) from None
     object.__setattr__(case, "_path", str(path))
     object.__setattr__(case, "_hash", hashlib.sha1(json.dumps(data, sort_keys=True).encode()).hexdigest())
+    check_custom_files(case, path)
     return case
 
 

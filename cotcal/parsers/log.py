@@ -65,3 +65,17 @@ def parse_log(text: str) -> LogData:
 
 def read_log(path: str | Path) -> LogData:
     return parse_log(Path(path).read_text(errors="replace"))
+
+
+def deck_timestep(text: str) -> float | None:
+    """The time step (s) of the last ``timestep`` command echoed in a log (``-echo log`` writes
+    each command after variable substitution), or None if the log shows none."""
+    found = None
+    for line in text.splitlines():
+        words = line.split()
+        if len(words) == 2 and words[0] == "timestep":
+            try:
+                found = float(words[1])
+            except ValueError:
+                continue  # the unsubstituted echo, e.g. `timestep ${dt}`
+    return found
