@@ -220,12 +220,15 @@ def vertical_gate(x: float, width: float, *, bottom_z: float, top_z: float) -> m
 
 
 # ----------------------------------------------------------------------------- case-defined tests
-def cylinder(diameter: float, height: float, *, bottom_z: float = 0.0, closed_bottom: bool = False,
+def cylinder(radius: float, height: float, *, bottom_z: float = 0.0, closed_bottom: bool = False,
              segments: int = 48) -> meshio.Mesh:
     """Vertical open tube round the z axis (a lifting cylinder), or a cup with ``closed_bottom``.
 
-    ``2 · segments`` wall triangles, plus ``segments`` floor triangles for a cup; metres.
+    ``2 · segments`` wall triangles, plus ``segments`` floor triangles for a cup; metres. The
+    vertices lie on the circle of ``radius``: between them the wall is up to
+    ``1 − cos(π/segments)`` (0.2 % at 48) closer to the axis.
     """
+    diameter = 2.0 * radius
     tube = funnel(diameter, 0.0, height, outlet_z=bottom_z, segments=segments)
     if not closed_bottom:
         return tube
@@ -256,9 +259,9 @@ def _generators():
             "cone_half_angle_deg": Setting("nonnegative", REQUIRED, "wall from the vertical, deg"),
             "height": Setting("positive", REQUIRED, length),
             "outlet_z": Setting("float", 0.0, "height of the outlet plane, m")}),
-        "cylinder": (lambda diameter, height, bottom_z, closed_bottom: cylinder(
-            diameter, height, bottom_z=bottom_z, closed_bottom=closed_bottom), {
-            "diameter": Setting("positive", REQUIRED, length),
+        "cylinder": (lambda radius, height, bottom_z, closed_bottom: cylinder(
+            radius, height, bottom_z=bottom_z, closed_bottom=closed_bottom), {
+            "radius": Setting("positive", REQUIRED, "inner radius, m"),
             "height": Setting("positive", REQUIRED, length),
             "bottom_z": Setting("float", 0.0, "height of the lower rim, m"),
             "closed_bottom": Setting("bool", False, "true: a cup (a floor at bottom_z)")}),

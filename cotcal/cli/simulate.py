@@ -56,6 +56,8 @@ def simulate(
     Example: cotcal simulate repose cases/cotton.toml --replicates 100
              --set pairs.<material>-<material>.cohesion_energy_density=700 --jobs 2
     (<material>: the case's tests.repose.material)
+             cotcal simulate poured_density
+             cases/examples/sesbania-bench/sesbania-bench.toml --jobs 1
     """
     from cotcal.config import calibrated_overrides, load_case
     from cotcal.pipeline import LocalExecutor

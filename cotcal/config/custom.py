@@ -7,15 +7,15 @@ description = "poured bulk density in a 30 mm cup"
 template = "poured_density.liggghts.j2"     # Jinja, beside this case file
 particle_materials = ["sesbania"]           # LIGGGHTS atom types 1, 2, … in this order
 wall_materials = ["steel"]                  # then these
-replicates = 5                              # runs of `cotcal simulate` (seeds differ)
+replicates = 3                              # runs of `cotcal simulate` (seeds differ)
+seeds_per_run = 5                           # primes the deck gets as {{ seeds[i] }}
 [tests.custom.poured_density.values]        # anything else the deck needs: {{ values.<key> }}
-cup_diameter = 0.030
-[tests.custom.poured_density.meshes]        # file in the run directory -> STL beside the case,
-cup = { generator = "cylinder", diameter = "values.cup_diameter", height = 0.03,
-        closed_bottom = true }              # or a generated one
-[tests.custom.poured_density.responses]     # result column -> extractor and its settings
-bulk_density_kg_m3 = { extractor = "bulk_density", region = { shape = "cylinder",
-                       center = [0, 0], radius = 0.015, span = [0, 0.03] } }
+cup_radius = 0.015
+[tests.custom.poured_density.meshes]        # run-directory file -> STL beside the case, or generated
+"cup.stl" = { generator = "cylinder", radius = "values.cup_radius", height = 0.03, closed_bottom = true }
+[tests.custom.poured_density.responses.bulk_density_kg_m3]   # result column -> extractor, settings
+extractor = "bulk_density"
+region = { shape = "cylinder", center = [0, 0], radius = "values.cup_radius", span = [0, 0.03] }
 ```
 
 A setting of a mesh or a response written ``"values.<key>"`` takes that entry of ``values``, so

@@ -308,8 +308,10 @@ def plan(case: Case, name: str) -> list[dict[str, Any]]:
     rayleigh, dt = timestep(case, test)
     atoms = test.expected_particles
     steps = math.ceil(test.simulated_time / dt) if test.simulated_time else None
-    # the repose test's measured cost: ~12 µs a step plus ~0.25 µs per atom-step, 0.09 s start-up
-    wall = 0.09 + (12e-6 + 0.25e-6 * atoms) * steps if atoms and steps else math.nan
+    # ~12 µs a step plus ~0.7 µs per atom-step, 0.09 s start-up: packed beds have more contacts
+    # than the repose heap's 0.25 µs (measured: 0.6-0.7 µs of CPU per atom-step in the
+    # 1869-sphere poured-density run of cases/examples/sesbania-bench)
+    wall = 0.09 + (12e-6 + 0.7e-6 * atoms) * steps if atoms and steps else math.nan
     return [{"setup": name, "atoms": atoms if atoms else math.nan,
              "runs": 1 if test.seeds_per_run == 0 else test.replicates,
              "rayleigh_time_s": rayleigh, "timestep_s": dt,

@@ -4,6 +4,7 @@ a ConfigError naming the file and the key (no LIGGGHTS here)."""
 from __future__ import annotations
 
 import json
+import re
 import shutil
 
 import pytest
@@ -199,3 +200,50 @@ def test_a_python_extractor_that_raises_fails_the_run_with_its_reason(tmp_path):
         options = {"responses": {"x": {"extractor": "python", "entry": entry}}}
         with pytest.raises(MeasurementError, match=f"response 'x' \\(python\\).*{message}"):
             custom.measure(tmp_path, options)
+
+
+def test_an_importable_python_extractor(tmp_path, monkeypatch):
+    (tmp_path / "log.liggghts").write_text("Step Atoms\n0 1\nLoop time of 1\ntimestep 0.001\n")
+    (tmp_path / "my_extractors.py").write_text("def twice_dt(run, factor=2):\n"
+                                               "    return factor * run.dt\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    options = {"responses": {"x": {"extractor": "python", "entry": "my_extractors:twice_dt",
+                                   "factor": 3}}}
+    responses, _ = custom.measure(tmp_path, options)
+    assert responses == {"x": pytest.approx(0.003)}
+
+
+def test_mesh_generators_make_what_they_say():
+    import numpy as np
+
+    from cotcal import meshes
+
+    tube = meshes.generated_mesh({"generator": "cylinder", "radius": 0.015, "height": 0.1})
+    cup = meshes.generated_mesh({"generator": "cylinder", "radius": 0.015, "height": 0.1,
+                                 "closed_bottom": True, "bottom_z": 0.01})
+    ring = np.hypot(tube.points[:, 0], tube.points[:, 1])
+    assert np.allclose(ring, 0.015) and set(np.round(tube.points[:, 2], 9)) == {0.0, 0.1}
+    assert len(cup.cells_dict["triangle"]) == len(tube.cells_dict["triangle"]) + 48
+    assert cup.points[:, 2].min() == pytest.approx(0.01)
+    with pytest.raises(ValueError, match="setting `radius`: expected a number > 0"):
+        meshes.check_generator({"generator": "cylinder", "radius": 0, "height": 0.1})
+    with pytest.raises(ValueError, match="needs setting `size`"):
+        meshes.check_generator({"generator": "box"})
+    with pytest.raises(ValueError, match="expected < 90"):
+        meshes.check_generator({"generator": "funnel", "outlet_diameter": 0.02,
+                                "cone_half_angle_deg": 95, "height": 0.04})
+
+
+def test_the_sesbania_bench_tests_render_from_their_case_alone():
+    from tests.conftest import ROOT
+
+    case = load_case(ROOT / "cases" / "examples" / "sesbania-bench" / "sesbania-bench.toml")
+    assert set(case.tests.custom) == {"poured_density", "lifting_cylinder"}
+    for name, mesh in (("poured_density", "cup.stl"), ("lifting_cylinder", "tube.stl")):
+        spec = custom.make_point(case, name, phase="simulate", replicate=3)
+        deck = spec.files["in.liggghts"]
+        assert mesh in spec.files and "COTCAL_RUN_COMPLETE" in deck and "{{" not in deck
+        assert "particletemplate/sphere" in deck and deck.count("radius constant") == 3
+        assert not re.search(r"residue|stalk|cotton", deck, re.IGNORECASE)
+    lift = custom.make_point(case, "lifting_cylinder", phase="simulate").files["in.liggghts"]
+    assert "move/mesh mesh tube linear 0.0 0.0 0.05" in lift
