@@ -66,6 +66,8 @@ def _describe_error(err: dict) -> str:
         return f"key `{key}` is missing; add it (see cases/cotton.toml for an example)."
     if kind == "value_error" and not loc:  # a whole-case check: its message names the keys
         return err["msg"].removeprefix("Value error, ") + "."
+    if kind == "value_error" and isinstance(found, dict):  # a table's own check says what is wrong
+        return f"key `{key}`: " + err["msg"].removeprefix("Value error, ") + "."
     shown = repr(found) if not isinstance(found, dict) else "a table"
     expected = err["msg"].removeprefix("Value error, ").removeprefix("Input should be ")
     return f"key `{key}`: found {shown}; expected {expected}."
