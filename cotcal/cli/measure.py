@@ -374,3 +374,34 @@ app.command("slide")(_single_run_command(
 app.command("roll")(_single_run_command(
     "roll", "Horizontal rolling distance of a roll run, mm.\n\n"
             "Example: cotcal measure roll campaigns/cotton/roll/runs/1a2b3c4d5e6f"))
+
+
+@app.command("run")
+@handle_errors
+def measure_run(
+    run_dir: Annotated[Path, typer.Argument(help="run directory (OUT/runs/<hash>)")],
+    json_out: JsonOpt = False,
+) -> None:
+    """Measure a finished run again with the test its params.json names (any test, built-in or
+    case-defined: custom.<name> keeps its extractors' settings there). Nothing is re-simulated
+    and result.json is not changed.
+
+    Example: cotcal measure run campaigns/sesbania-bench/simulate-poured_density/runs/1a2b3c4d5e6f
+    """
+    import json
+
+    params = run_dir / "params.json"
+    try:
+        stored = json.loads(params.read_text())
+    except FileNotFoundError:
+        raise ConfigError(f"{run_dir}: no params.json (not a cotcal run directory)") from None
+    except json.JSONDecodeError:
+        raise ConfigError(f"{params}: not valid JSON") from None
+    test = stored.get("test", "")
+    responses, warnings, where = _measure_run(test, run_dir)
+    if json_out:
+        emit_json({"test": test, "run_dir": where, "responses": responses, "warnings": warnings})
+        return
+    for key, value in responses.items():
+        typer.echo(f"{key}: {value:.6g}" if isinstance(value, float) else f"{key}: {value}")
+    _warn(warnings)

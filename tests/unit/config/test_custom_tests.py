@@ -247,3 +247,26 @@ def test_the_sesbania_bench_tests_render_from_their_case_alone():
         assert not re.search(r"residue|stalk|cotton", deck, re.IGNORECASE)
     lift = custom.make_point(case, "lifting_cylinder", phase="simulate").files["in.liggghts"]
     assert "move/mesh mesh tube linear 0.0 0.0 0.05" in lift
+
+
+def test_measure_run_measures_the_committed_run_with_its_stored_settings(tmp_path):
+    import gzip
+
+    case = load_case(SOURCE / "discharge.toml")
+    spec = custom.make_point(case, "discharge", phase="simulate")
+    run = tmp_path / "run"
+    run.mkdir()
+    for name in ("log.liggghts", "final.dump"):
+        shutil.copy(SOURCE / "run" / name, run / name)
+    (run / "flow.dump").write_bytes(gzip.decompress((SOURCE / "run" / "flow.dump.gz").read_bytes()))
+    (run / "discharge_extra.py").write_text(spec.files["discharge_extra.py"])
+    (run / "params.json").write_text(json.dumps({"test": spec.test,
+                                                 "measure_options": spec.measure_options}))
+    result = CliRunner().invoke(app, ["measure", "run", str(run), "--json"])
+    assert result.exit_code == 0, result.output
+    payload = json.loads(result.stdout)
+    assert payload["test"] == "custom.discharge"
+    values = payload["responses"]
+    assert set(values) == set(case.tests.custom["discharge"].responses)
+    assert values["inserted"] == 300 and values["in_funnel"] == 0
+    assert values["core_density"] == pytest.approx(1250 * values["core_packing"], rel=1e-5)
