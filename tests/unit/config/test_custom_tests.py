@@ -270,3 +270,18 @@ def test_measure_run_measures_the_committed_run_with_its_stored_settings(tmp_pat
     assert set(values) == set(case.tests.custom["discharge"].responses)
     assert values["inserted"] == 300 and values["in_funnel"] == 0
     assert values["core_density"] == pytest.approx(1250 * values["core_packing"], rel=1e-5)
+
+
+def test_a_case_variant_renders_its_changed_pair_and_values():
+    # what a calibration does: case_with(case, {factor: value}) then make_point
+    from cotcal.config import case_with
+
+    case = load_case(SOURCE / "discharge.toml")
+    variant = case_with(case, {"pairs.grain-grain.static_friction": 0.7,
+                               "tests.custom.discharge.values.n_particles": 250}, source="test")
+    spec = custom.make_point(variant, "discharge", phase="calibrate", replicate=2)
+    deck = spec.files["in.liggghts"]
+    assert "particles_in_region 250" in deck
+    assert "coefficientFriction peratomtypepair 2 0.7 0.6 0.6 0" in deck
+    assert spec.point_id != custom.make_point(case, "discharge", phase="calibrate",
+                                              replicate=2).point_id
