@@ -160,8 +160,9 @@ def _plan_custom(name: str, case: Case, replicates: int, seed: int) -> Plan:
                               f"{first + replicates - 1} (seeds pass 2^31); use fewer")
         specs = [custom.make_point(case, name, phase="simulate", replicate=first + i,
                                    labels={"point": "simulate"}) for i in range(replicates)]
-    return Plan(custom.PREFIX + name, {}, [Group(None, tuple(test.responses), specs)],
-                deterministic=deterministic, notes=notes)
+    return Plan(custom.PREFIX + name, custom.parameters(case, name),
+                [Group(None, tuple(test.responses), specs)], deterministic=deterministic,
+                notes=notes)
 
 
 def _plan_sweep_test(test: str, case: Case, replicates: int) -> Plan:

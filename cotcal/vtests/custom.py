@@ -141,6 +141,26 @@ def deck_context(case: Case, name: str, replicate: int = 0) -> dict[str, Any]:
     }
 
 
+def parameters(case: Case, name: str) -> dict[str, float]:
+    """The numbers a run of ``[tests.custom.<name>]`` depends on, for a summary: every contact
+    property of its pairs that can touch (``<a>-<b>.<property>``, the case's spelling) and its
+    numeric ``values`` (``values.<key>``)."""
+    test = section(case, name)
+    out: dict[str, float] = {}
+    names = test.type_names()
+    for i, a in enumerate(names):
+        for b in names[i:]:
+            if a in test.wall_materials and b in test.wall_materials:
+                continue
+            key = f"{a}-{b}" if f"{a}-{b}" in case.pairs else f"{b}-{a}"
+            for prop, value in _pair_values(case, test, a, b).items():
+                out[f"{key}.{prop}"] = value
+    for key, value in test.values.items():
+        if isinstance(value, int | float) and not isinstance(value, bool):
+            out[f"values.{key}"] = float(value)
+    return out
+
+
 def _files(case: Case, name: str, test: CustomTest, context: dict) -> dict[str, str]:
     base = Path(case_path(case)).parent
     where = f"{case_path(case)}: tests.custom.{name}.template = {test.template!r}"

@@ -25,6 +25,8 @@ def test_simulate_a_case_defined_test(tmp_path, liggghts_executable):
     assert result.exit_code == 0, result.output
     summary = json.loads(result.stdout)
     assert summary["test"] == "custom.discharge" and summary["status"] == "ok"
+    assert summary["parameters"]["grain-steel.static_friction"] == 0.6
+    assert summary["parameters"]["values.n_particles"] == 300
     responses = summary["responses"]
     assert set(responses) == {"angle_deg", "height_m", "flow_kg_s", "in_funnel", "mass_on_floor_kg",
                               "core_density", "core_packing", "final_ke", "peak_speed",
