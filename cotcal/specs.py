@@ -25,6 +25,7 @@ KINDS = {
     "count": "an integer >= 1",
     "bool": "true or false",
     "str": "a string",
+    "filename": "a file name in the run directory (no / or ..)",
     "types": "a list of LIGGGHTS atom types (integers >= 1)",
     "window": "[START, END] in s with 0 <= START < END",
     "band": "[LOW, HIGH] with 0 <= LOW < HIGH <= 1",
@@ -72,6 +73,8 @@ def check_value(setting: Setting, value: Any) -> Any:
         ok = isinstance(value, bool)
     elif kind == "str":
         ok = isinstance(value, str) and bool(value)
+    elif kind == "filename":
+        ok = isinstance(value, str) and bool(value) and "/" not in value and value not in (".", "..")
     elif kind == "choice":
         ok = value in setting.choices
     elif kind == "types":

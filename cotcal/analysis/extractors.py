@@ -259,7 +259,7 @@ class Extractor:
         return (self.function.__doc__ or "").strip().split("\n\n")[0]
 
 
-_DUMP = Setting("str", "final.dump", "dump file in the run directory (dump custom text)")
+_DUMP = Setting("filename", "final.dump", "dump file in the run directory (dump custom text)")
 _TYPES = Setting("types", None, "LIGGGHTS atom types to keep (default: all)")
 _PARTIAL = Setting("choice", "volume", "volume: the part of each sphere inside; centre: whole "
                    "spheres whose centre is inside", ("volume", "centre"))
@@ -289,7 +289,7 @@ EXTRACTORS: dict[str, Extractor] = {e.name: e for e in (
     Extractor("count_in_region", count_in_region, "frame",
               {"dump": _DUMP, "region": _OPTIONAL_REGION, "types": _TYPES}, "1"),
     Extractor("mass_flow_rate", mass_flow_rate, "frames", {
-        "dump": Setting("str", REQUIRED, "dump file written every N steps during the flow"),
+        "dump": Setting("filename", REQUIRED, "dump file written every N steps during the flow"),
         "plane": Setting("plane", None, "flow through this plane (normal = flow direction)"),
         "region": Setting("region", None, "flow out of this region"),
         "window": Setting("window", REQUIRED, "[start, end] of simulated time, s"),

@@ -233,6 +233,7 @@ def test_printed_values_and_the_deck_timestep(log):
     ({"extractor": "heap_angle", "n_views": 0}, "setting `n_views`"),
     ({"extractor": "count_in_region", "types": [0]}, "setting `types`"),
     ({"extractor": "python", "entry": "nocolon"}, "module:function"),
+    ({"extractor": "heap_angle", "dump": "../other/final.dump"}, "a file name in the run directory"),
 ])
 def test_bad_settings_name_the_setting(raw, message):
     with pytest.raises(ValueError, match=message):
