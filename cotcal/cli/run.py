@@ -91,11 +91,15 @@ def run(
     """
     from cotcal.campaign import run_test_campaign, summary_printer
     from cotcal.config import calibrated_overrides, load_case
+    from cotcal.errors import ConfigError
     from cotcal.executors import make_executor
-    from cotcal.vtests import get_test
+    from cotcal.vtests import custom_name, get_test
 
     loaded = load_case(case, calibrated_overrides(use) + list(set_ or []))
     module = get_test(test, loaded)
+    if custom_name(test, loaded) is not None:  # before LIGGGHTS is looked up
+        raise ConfigError(f"{test} is a case-defined test: it has no calibration campaign of its "
+                          f"own; run it with `cotcal simulate {test} {case}`")
     settings = runner_settings(loaded, liggghts, timeout)
     out_dir = out or Path("campaigns") / loaded.case.name / test
     summary = run_test_campaign(

@@ -178,7 +178,8 @@ def test_plan_shows_the_runs_and_the_time_step():
 
 def test_run_refuses_a_case_defined_test(tmp_path):
     result = CliRunner().invoke(app, ["run", "discharge", str(SOURCE / "discharge.toml"),
-                                      "--out", str(tmp_path / "o"), "--liggghts", "/bin/true"])
+                                      "--out", str(tmp_path / "o"),
+                                      "--liggghts", str(tmp_path / "no-such-liggghts")])
     assert result.exit_code == 2 and "cotcal simulate discharge" in result.output
 
 
