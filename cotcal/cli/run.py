@@ -13,9 +13,14 @@ from cotcal.cli.common import CaseArg, JsonOpt, LiggghtsOpt, SetOpt, UseOpt, emi
 
 @handle_errors
 def plan(case: CaseArg,
-         test: Annotated[str, typer.Argument(help="virtual test: drop | incline | roll | repose | spread")],
+         test: Annotated[str, typer.Argument(help="virtual test: drop | incline | roll | repose | "
+                                                  "spread, or one of the case's [tests.custom.<name>]")],
          set_: SetOpt = None, json_out: JsonOpt = False) -> None:
     """Show what `cotcal run TEST CASE` will cost: runs, atoms, time step, steps, wall time, disk.
+
+    A case-defined test ([tests.custom.<name>]) shows what `cotcal simulate` will run: its
+    replicates and time step; wall time and disk when the section gives expected_particles and
+    simulated_time (else nan).
 
     Example: cotcal plan cases/cotton.toml drop
     """
@@ -86,11 +91,15 @@ def run(
     """
     from cotcal.campaign import run_test_campaign, summary_printer
     from cotcal.config import calibrated_overrides, load_case
+    from cotcal.errors import ConfigError
     from cotcal.executors import make_executor
-    from cotcal.vtests import get_test
+    from cotcal.vtests import custom_name, get_test
 
     loaded = load_case(case, calibrated_overrides(use) + list(set_ or []))
-    module = get_test(test)
+    module = get_test(test, loaded)
+    if custom_name(test, loaded) is not None:  # before LIGGGHTS is looked up
+        raise ConfigError(f"{test} is a case-defined test: it has no calibration campaign of its "
+                          f"own; run it with `cotcal simulate {test} {case}`")
     settings = runner_settings(loaded, liggghts, timeout)
     out_dir = out or Path("campaigns") / loaded.case.name / test
     summary = run_test_campaign(

@@ -15,6 +15,7 @@ from typing import Any
 from pydantic import BaseModel, ValidationError
 
 from cotcal.config.case import Case, case_hash, case_path
+from cotcal.config.custom import check_custom_files
 from cotcal.errors import ConfigError, MissingExecutable
 
 
@@ -65,6 +66,8 @@ def _describe_error(err: dict) -> str:
         return f"key `{key}` is missing; add it (see cases/cotton.toml for an example)."
     if kind == "value_error" and not loc:  # a whole-case check: its message names the keys
         return err["msg"].removeprefix("Value error, ") + "."
+    if kind == "value_error" and isinstance(found, dict):  # a table's own check says what is wrong
+        return f"key `{key}`: " + err["msg"].removeprefix("Value error, ") + "."
     shown = repr(found) if not isinstance(found, dict) else "a table"
     expected = err["msg"].removeprefix("Value error, ").removeprefix("Input should be ")
     return f"key `{key}`: found {shown}; expected {expected}."
@@ -174,6 +177,7 @@ def load_case(path: str | os.PathLike, overrides: list[str] | None = None) -> Ca
         raise ConfigError(f"{path}: " + " ".join(shown) + more) from None
     object.__setattr__(case, "_path", str(path))
     object.__setattr__(case, "_hash", hashlib.sha1(json.dumps(data, sort_keys=True).encode()).hexdigest())
+    check_custom_files(case, path)
     return case
 
 
