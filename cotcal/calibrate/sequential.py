@@ -28,8 +28,10 @@ answer is, and the replicate scatter (sd ~15° for the 12-sphere heap) is modell
    If the budget left cannot confirm any mean at the measured scatter (``replicates_needed`` >
    runs left), the campaign stops as ``noise_limited`` and says how many runs it would take.
 
-Reported: the proposed solution, the family of parameter sets the surrogate predicts within the
-tolerance (a manifold, not a point) and a credible range per factor (5–95 % of that family).
+Reported: the proposed solution, the family of parameter sets the evidence cannot rule out (a
+manifold, not a point; history matching on the surrogate refit on every run, its variance checked
+by leave-one-out: :mod:`cotcal.calibrate.family`) and a 90 % credible range per factor (5–95 % of
+that family), labelled "not identified" when it covers most of the factor's box.
 """
 
 from __future__ import annotations
@@ -42,6 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from cotcal.calibrate.evaluator import FACTORS, RESPONSE, Evaluator
+from cotcal.calibrate.family import credible_family, emulator_text, range_text
 from cotcal.calibrate.sequential_output import edge_note, mean_wall, write_outputs
 from cotcal.calibrate.surrogate import (
     K_INDEX,
@@ -49,7 +52,6 @@ from cotcal.calibrate.surrogate import (
     Surrogate,
     active_factors,
     cohesion_ceiling,
-    consistent_family,
     embed,
     group_points,
     propose_batch,
@@ -274,11 +276,7 @@ def run_sequential(out: Path, evaluate: Evaluator, settings: SequentialSettings,
             batch = propose_batch(model, candidates, settings, noise_var)
             evaluate_rows("batch", unit_to_natural(batch, settings.bounds), settings.replicates)
 
-        family, _, _ = consistent_family(model, candidates, settings) if model else (np.empty((0, 4)),) * 3
-        natural = np.array([[p[f] for f in FACTORS] for p in unit_to_natural(family, settings.bounds)]) \
-            if len(family) else np.empty((0, len(FACTORS)))
-        credible = {f: [float(np.percentile(natural[:, i], 5)), float(np.percentile(natural[:, i], 95))]
-                    for i, f in enumerate(FACTORS)} if len(natural) else {}
+        family = credible_family(runs, settings, cohesion_ceiling(runs, settings.bounds))
         verification = verifications[-1] if verifications else None
         by_stage: dict[str, int] = {}
         for r in runs:
@@ -287,9 +285,7 @@ def run_sequential(out: Path, evaluate: Evaluator, settings: SequentialSettings,
             "strategy": "sequential", "status": status, "target_deg": target,
             "tolerance_pct": settings.tolerance_pct, "solution": solution, "verification": verification,
             "verifications": verifications,
-            "family": {"n_candidates": int(settings.n_candidates), "n_consistent": int(len(family)),
-                       "credible_range_5_95": credible,
-                       "examples": [dict(zip(FACTORS, row, strict=True)) for row in natural[:10].tolist()]},
+            "family": family,
             "evidence": evidence, "history": history,
             "runs": {"total": len(runs), "failed": sum(1 for r in runs if r.get("status") != "ok"),
                      "reused": sum(1 for r in runs if r.get("cached")), "by_stage": by_stage},
@@ -334,7 +330,8 @@ def run_sequential(out: Path, evaluate: Evaluator, settings: SequentialSettings,
 
 def run_sequential_repose(case, out: Path, runner_settings, *, executor, progress: bool = True,
                           seed: int = 0, max_runs: int | None = None, tolerance_pct: float = 2.0,
-                          n_initial: int | None = None, replicates: int | None = None) -> dict:
+                          n_initial: int | None = None, replicates: int | None = None,
+                          target_sd: float = 0.0) -> dict:
     """``cotcal calibrate repose --strategy sequential``: the loop above on real LIGGGHTS runs.
 
     Factor box and target come from the case's ``[tests.repose]`` (the same box the paper
@@ -362,7 +359,7 @@ def run_sequential_repose(case, out: Path, runner_settings, *, executor, progres
         # one run per worker twice over, at most 10 per worker (hundreds are needed at ~15° sd)
         verify_chunk=max(20, 10 * workers), min_verify_chunk=max(4, 2 * workers),
         confidence=test.confidence,
-        max_runs=max_runs, seed=seed)
+        max_runs=max_runs, seed=seed, target_sd=target_sd)
     evaluate = LiggghtsEvaluator(case, Path(out), runner_settings, executor, progress=progress,
                                  progress_lines=False)
     loop = LoopProgress(evaluate, Path(out), max_runs, progress)
@@ -392,6 +389,8 @@ def add_case_outputs(case, out: Path, summary: dict) -> dict:
     card = repose_card(case, params if calibrated or params else None, status, verification,
                        strategy="sequential")
     card["credible_range_5_95"] = summary["family"]["credible_range_5_95"]
+    card["identified"] = summary["family"].get("identified", {})
+    card["credible_range_rule"] = summary["family"].get("rule")
     write_json_atomic(out / "material-card.json", json.loads(json.dumps(card, default=float)))
     summary.update({
         "test": "repose", "cotcal_version": __version__, "case": case_path(case),
@@ -408,7 +407,8 @@ def add_case_outputs(case, out: Path, summary: dict) -> dict:
             "verification mean [°]": ver.get("mean"), "verification CI [°]": ver.get("ci_deg"),
             "verification runs": ver.get("n"), "verification outcome": ver.get("outcome"),
             "credible range per factor (5–95 %)": {
-                f: f"{lo:.4g} – {hi:.4g}" for f, (lo, hi) in summary["family"]["credible_range_5_95"].items()},
+                f: range_text(summary["family"], f) for f in summary["family"]["credible_range_5_95"]},
+            "emulator check (LOO z RMS, variance scale)": emulator_text(summary["family"]),
         },
     })
     write_json_atomic(out / "summary.json", json.loads(json.dumps(summary, default=float)))
@@ -433,8 +433,10 @@ def print_summary(summary: dict, echo) -> None:
     fam = summary["family"]
     echo(f"  parameter sets predicted within ±{summary['tolerance_pct']} %: {fam['n_consistent']} of "
          f"{fam['n_candidates']} candidates")
-    for name, (lo, hi) in fam["credible_range_5_95"].items():
-        echo(f"    {name}: {lo:.4g} … {hi:.4g}")
+    for name in fam["credible_range_5_95"]:
+        echo(f"    {name}: {range_text(fam, name)}")
+    if fam.get("emulator_check"):
+        echo(f"  emulator check: {emulator_text(fam)}")
     ev = summary["evidence"]
     echo(f"  replicate scatter: {ev.get('noise_sd_deg', float('nan')):.2f}° sd (pooled); a "
          f"±{summary['tolerance_pct']} % confirmation needs ≥ {ev.get('runs_to_confirm_min')} runs at one point")

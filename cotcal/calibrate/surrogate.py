@@ -1,5 +1,6 @@
 """The sequential strategy's surrogate: replicate groups as point means, stochastic kriging (a GP on
-the means, each with noise σ²/n), LCB batches with kriging-believer fantasies, the consistent family.
+the means, each with noise σ²/n), LCB batches with kriging-believer fantasies. The family and its
+credible ranges: :mod:`cotcal.calibrate.family`.
 """
 
 from __future__ import annotations
@@ -30,6 +31,8 @@ class SequentialSettings:
     kappa: float = 1.0
     seed: int = 0
     n_candidates: int = 4096
+    #: the target's own standard error, degrees (a twin's target is a mean of runs); 0 = exact
+    target_sd: float = 0.0
 
     @property
     def tolerance_deg(self) -> float:
@@ -203,18 +206,3 @@ def propose_batch(surrogate: Surrogate, candidates: np.ndarray, settings: Sequen
         candidates = np.delete(candidates, best, axis=0)
         model = Surrogate(xs, ys, alpha, settings.seed, kernel=surrogate.gp.kernel_)
     return np.array(chosen)
-
-
-def consistent_family(surrogate: Surrogate, candidates: np.ndarray, settings: SequentialSettings):
-    """Candidates the surrogate cannot rule out: the target lies within the tolerance of the
-    predicted mean widened by its two-sided ``confidence`` band (|μ − T| ≤ tol + z·σ).
-
-    Keeping only |μ − T| ≤ tol ignored the surrogate's own uncertainty: twin experiments got
-    narrow "identified" ranges that excluded the truth where the surrogate was wrong by 2–4 σ.
-    """
-    from scipy.stats import norm
-
-    mean, sd = surrogate.predict(candidates)
-    z = float(norm.ppf(0.5 + settings.confidence / 2))
-    keep = np.abs(mean - settings.target) <= settings.tolerance_deg + z * sd
-    return candidates[keep], mean[keep], sd[keep]

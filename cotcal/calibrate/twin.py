@@ -11,8 +11,9 @@
    (sequential strategy by default; the paper strategy reports a point, no range).
 3. **Verdict per factor** from the reported 5–95 % credible range (``family.credible_range_5_95``):
 
-   - *not identified*: the range covers more than :data:`IDENTIFIED_MAX_FRACTION` (60 %) of the
-     factor's box width (the angle cannot tell its values apart; never a pass);
+   - *not identified*: the range covers more than :data:`IDENTIFIED_MAX_FRACTION` (70 %) of the
+     factor's box width (the angle cannot tell its values apart; never a pass); the same rule
+     labels the calibration's own ranges (:mod:`cotcal.calibrate.family`);
    - *inconclusive*: the calibration did not end calibrated (e.g. ``noise_limited``: its range is
      the surrogate's estimate, not a verified result), or the truth misses the range but lies in
      the range widened by h (the surrogate refit on all the calibration's runs, candidates within
@@ -30,16 +31,14 @@ import math
 import time
 from pathlib import Path
 
-import numpy as np
-
 from cotcal import __version__
 from cotcal.calibrate.evaluator import FACTORS, RESPONSE
+from cotcal.calibrate.family import IDENTIFIED_MAX_FRACTION, IMPLAUSIBILITY_CUTOFF
 from cotcal.calibrate.verification import replicates_needed
 from cotcal.errors import ConfigError
 from cotcal.vtests import repose
 from cotcal.workspace import CampaignLock, write_json_atomic
 
-IDENTIFIED_MAX_FRACTION = 0.6
 PILOT_RUNS = 12  # enough for a first sd; a quiet heap needs no more, a noisy one is sized up
 AUTO_TARGET_MAX = 1000
 CONFIDENCE = 0.95
@@ -121,49 +120,36 @@ def overall_verdict(rows: dict[str, dict]) -> str:
 
 def refit_surrogate(calibration_dir: Path, summary: dict, extra_deg: float,
                     truth: dict[str, float]) -> dict:
-    """The sequential calibration's surrogate refit on every one of its runs: the 5–95 % range per
-    factor of the candidates it predicts within target ± (tolerance + ``extra_deg``)
-    (``range_with_target_uncertainty``, None if empty or unfit) and its prediction at the truth
-    (``predicted_at_truth``: mean and sd of the mean angle, degrees)."""
+    """The sequential calibration's family refit on every one of its runs with the target's
+    uncertainty widened to ``extra_deg`` (its 95 % half-width) in place of its standard error:
+    the 5–95 % range per factor (``range_with_target_uncertainty``, None if empty or unfit) and
+    the surrogate's prediction at the truth (``predicted_at_truth``: mean and variance-scaled sd
+    of the mean angle, degrees, and the truth's implausibility)."""
     import pandas as pd
-    from scipy.stats import qmc
 
-    from cotcal.calibrate.surrogate import (
-        K_INDEX,
-        Surrogate,
-        active_factors,
-        cohesion_ceiling,
-        embed,
-        group_points,
-        natural_to_unit,
-        unit_to_natural,
-    )
+    from cotcal.calibrate.family import checked_fit, credible_family, implausibility, predict_at
+    from cotcal.calibrate.surrogate import SequentialSettings, cohesion_ceiling
 
     empty = {"range_with_target_uncertainty": None, "predicted_at_truth": None}
     path = Path(calibration_dir) / "runs.csv"
     if not path.exists() or not math.isfinite(extra_deg):
         return empty
     runs = pd.read_csv(path).to_dict("records")
-    bounds = {f: tuple(summary["bounds"][f]) for f in FACTORS}
-    seed, n_candidates = summary["settings"]["seed"], summary["settings"]["n_candidates"]
-    data = group_points(runs, bounds)
-    if len(data.labels) < 4 or not math.isfinite(data.pooled_var):
+    got = summary["settings"]
+    settings = SequentialSettings(
+        target=summary["target_deg"], bounds={f: tuple(summary["bounds"][f]) for f in FACTORS},
+        tolerance_pct=summary["tolerance_pct"], seed=got["seed"], n_candidates=got["n_candidates"],
+        target_sd=max(float(got.get("target_sd") or 0.0), extra_deg))
+    fit = checked_fit(runs, settings)
+    if fit is None:
         return empty
-    model = Surrogate(data.x, data.mean, data.pooled_var / data.n, seed)
-    at_mean, at_sd = model.predict(natural_to_unit([truth], bounds))
-    predicted = {"mean_deg": float(at_mean[0]), "sd_deg": float(at_sd[0])}
-    active = active_factors(bounds)
-    candidates = embed(qmc.Sobol(d=int(active.sum()), seed=seed + 1).random(n_candidates), active)
-    candidates = candidates[candidates[:, K_INDEX] < cohesion_ceiling(runs, bounds)]
-    mean, _ = model.predict(candidates)
-    band = summary["tolerance_pct"] / 100 * summary["target_deg"] + extra_deg
-    keep = candidates[np.abs(mean - summary["target_deg"]) <= band]
-    if not len(keep):
-        return {"range_with_target_uncertainty": None, "predicted_at_truth": predicted}
-    natural = np.array([[p[f] for f in FACTORS] for p in unit_to_natural(keep, bounds)])
-    return {"range_with_target_uncertainty": {
-        f: [float(np.percentile(natural[:, i], 5)), float(np.percentile(natural[:, i], 95))]
-        for i, f in enumerate(FACTORS)}, "predicted_at_truth": predicted}
+    predicted = predict_at(fit, settings, truth)
+    predicted["implausibility"] = float(implausibility(
+        predicted["mean_deg"], predicted["sd_deg"], settings.target, settings.tolerance_deg,
+        float(got.get("target_sd") or 0.0)))
+    family = credible_family(runs, settings, cohesion_ceiling(runs, settings.bounds), fit)
+    return {"range_with_target_uncertainty": family["credible_range_5_95"] or None,
+            "predicted_at_truth": predicted}
 
 
 def check_truth(case_file, overrides: list[str], truths: list[str] | None):
@@ -248,6 +234,7 @@ def run_twin(case_file, overrides: list[str], truths: list[str] | None, out: Pat
                                + [f"tests.repose.target_angle_deg={target['mean']!r}"])
         calibration = _calibrate(calib_case, out / "calibration", settings, executor,
                                  strategy=strategy, seed=seed, max_runs=max_runs,
+                                 target_sd=target["sd"] / math.sqrt(target["n"]),
                                  tolerance_pct=tol_pct, replicates=replicates, progress=progress)
         if target["run_counts"]["failed"]:
             warnings.append(f"{target['run_counts']['failed']} of {target['run_counts']['total']} truth "
@@ -273,11 +260,11 @@ def run_twin(case_file, overrides: list[str], truths: list[str] | None, out: Pat
             if strategy == "sequential" else {}
         widened = refit.get("range_with_target_uncertainty")
         at_truth = refit.get("predicted_at_truth")
-        if at_truth and abs(at_truth["mean_deg"] - target["mean"]) > \
-                target["tolerance_deg"] + 2 * math.hypot(at_truth["sd_deg"], target["half_width_deg"] / 1.96):
+        if at_truth and at_truth["implausibility"] > IMPLAUSIBILITY_CUTOFF:
             warnings.append(
                 f"the surrogate (refit on the calibration's runs) predicts {at_truth['mean_deg']:.2f} "
-                f"± {at_truth['sd_deg']:.2f}° at the truth, whose own runs give {target['mean']:.2f}°: "
+                f"± {at_truth['sd_deg']:.2f}° at the truth, whose own runs give {target['mean']:.2f}° "
+                f"(implausibility {at_truth['implausibility']:.1f} > {IMPLAUSIBILITY_CUTOFF:g}): "
                 "it is wrong there, so its family (and credible ranges) can exclude the truth")
         if ceiling is not None and 0 <= ceiling - truth["cohesion_energy_density"] <= 0.05 * (
                 bounds["cohesion_energy_density"][1] - bounds["cohesion_energy_density"][0]):
@@ -308,12 +295,14 @@ def run_twin(case_file, overrides: list[str], truths: list[str] | None, out: Pat
 
 
 def _calibrate(case, out: Path, settings, executor, *, strategy: str, seed: int, max_runs: int | None,
+               target_sd: float,
                tolerance_pct: float, replicates: int | None, progress: bool) -> dict:
     if strategy == "sequential":
         from cotcal.calibrate.sequential import run_sequential_repose
 
         return run_sequential_repose(case, out, settings, executor=executor, progress=progress,
                                      seed=seed, max_runs=max_runs, tolerance_pct=tolerance_pct,
+                                     target_sd=target_sd,
                                      **({"replicates": replicates} if replicates else {}))
     from cotcal.calibrate.paper import run_calibration
 

@@ -14,6 +14,7 @@ import typer
 from cotcal import __version__
 from cotcal.cli.calibrate import app as calibrate_app
 from cotcal.cli.checks import doctor, status
+from cotcal.cli.coverage import coverage
 from cotcal.cli.design import design_app
 from cotcal.cli.fit import fit_app
 from cotcal.cli.invert import invert_app
@@ -63,7 +64,7 @@ def _root(
     """cotcal root options."""
 
 
-for command in (doctor, plan, run, simulate, status, reproduce, report):
+for command in (doctor, plan, run, simulate, status, reproduce, report, coverage):
     app.command()(command)
 
 

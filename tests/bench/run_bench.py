@@ -19,7 +19,10 @@ in the current directory.
    strategy (seed 0 where affordable; BENCH_PAPER=0,1 adds cotton's), then the twin-recovery
    table (BENCH_TWINS=0 skips it; BENCH_CALIBRATION=0 skips the whole item);
 7. where cotcal's per-run time goes: milliseconds per run and stage on the worker thread (spawn,
-   the wait for LIGGGHTS, log parse, measurement and images, JSON writes), drop and repose.
+   the wait for LIGGGHTS, log parse, measurement and images, JSON writes), drop and repose;
+8. coverage of the sequential strategy's 90 % credible ranges on the fast tier (200 synthetic
+   twins, `cotcal coverage`; table, intervals, rank histograms in ``bench-coverage/``;
+   BENCH_COVERAGE=0 skips it).
 
 "Bare" LIGGGHTS is started with the same Open MPI singleton settings as cotcal's runner (the
 fair baseline); the default start-up is reported beside it (``*_default_mpi_*``).
@@ -338,6 +341,25 @@ def calibration_strategies(exe: str, out: dict | None = None) -> dict:
     return out
 
 
+def coverage_fast_tier(out: dict | None = None, where: Path = Path("bench-coverage")) -> dict:
+    """Share of synthetic twins whose truth lies in the reported 90 % range, per factor, with its
+    95 % Clopper–Pearson interval (the fast tier of ``cotcal coverage``, issue #23)."""
+    from cotcal.calibrate.coverage import FAST, run_coverage
+
+    out = {} if out is None else out
+    result = run_coverage(FAST, out=where)
+    for f, row in result["coverage"].items():
+        out[f] = {"inside": row["inside"], "n": row["n"], "coverage": round(row["coverage"], 3),
+                  "ci95": [round(v, 3) for v in row["ci95"]], "identified": row["identified"],
+                  "by_surface": {s: round(r["coverage"], 3) for s, r in row["by_surface"].items()},
+                  "rank_histogram": result["rank_histogram"][f]}
+    out["goal_met"] = result["goal_met"]
+    out["statuses"] = result["statuses"]
+    out["cpu_s"], out["wall_s"] = result["cpu_s"], result["wall_s"]
+    out["files"] = str(where / "coverage.json") + ", " + str(where / "rank_histogram.png")
+    return out
+
+
 def main() -> None:
     exe = resolve_executable()
     case = load_case(CASE)
@@ -400,6 +422,8 @@ def main() -> None:
     for label, batch in (("drop", specs), ("repose", rspecs), ("repose_no_audit", audit_off)):
         stages[label] = median_of([per_run_stages(batch, exe) for _ in range(3)])
     dump_throughput(report.nest("dump"))
+    if os.environ.get("BENCH_COVERAGE", "1") != "0":
+        coverage_fast_tier(report.nest("coverage"))
     if os.environ.get("BENCH_CALIBRATION", "1") == "0":
         print("# calibrations skipped (BENCH_CALIBRATION=0)", flush=True)
     else:
