@@ -431,8 +431,8 @@ def print_summary(summary: dict, echo) -> None:
              f"{ver['confidence']:.0%} CI {lo:.2f}–{hi:.2f}° (error {ver['rel_error_pct']:.2f} %, "
              f"target {summary['target_deg']}° ± {summary['tolerance_pct']} %)")
     fam = summary["family"]
-    echo(f"  parameter sets predicted within ±{summary['tolerance_pct']} %: {fam['n_consistent']} of "
-         f"{fam['n_candidates']} candidates")
+    echo(f"  parameter sets not ruled out (±{summary['tolerance_pct']} % band, implausibility <= 3): "
+         f"{fam['n_consistent']} of {fam['n_candidates']} candidates; 90 % ranges (5–95 %):")
     for name in fam["credible_range_5_95"]:
         echo(f"    {name}: {range_text(fam, name)}")
     if fam.get("emulator_check"):

@@ -54,7 +54,7 @@ def repose(
     1. simulates the angle of repose at the truth (OUT/truth/, `cotcal simulate` seeds) and takes
     the mean as the target, with its 95 % CI; 2. calibrates against it (OUT/calibration/, the
     case's factor box); 3. judges every factor: "pass" if the truth lies in the reported 5–95 %
-    credible range, "fail" if not, "not identified" if that range covers more than 60 % of the
+    credible range, "fail" if not, "not identified" if that range covers more than 70 % of the
     factor's box, "inconclusive" if the calibration did not end calibrated (e.g. noise_limited) or
     the truth misses the range by less than the target's own uncertainty. OUT/summary.json
     (--json prints it) has the table: truth, range, inside, identified, verdict.

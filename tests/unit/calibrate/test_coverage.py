@@ -87,3 +87,14 @@ def test_the_small_tier_runs_the_real_loop_and_writes_its_table_and_histogram(tm
         assert sum(result["rank_histogram"][f]) == 4
         # four twins cannot pin a rate; a family that excluded most truths would show here
         assert row["inside"] >= 2, (f, row)
+
+
+def test_the_command_refuses_an_unknown_surface_and_teaches_in_its_help():
+    from typer.testing import CliRunner
+
+    from cotcal.cli import app
+
+    bad = CliRunner().invoke(app, ["coverage", "--surface", "wavy"])
+    assert bad.exit_code == 2 and "--surface wavy" in bad.output and "ridge" in bad.output
+    helped = CliRunner().invoke(app, ["coverage", "--help"], env={"COLUMNS": "200"})
+    assert helped.exit_code == 0 and "90 %" in helped.output and "Clopper" in helped.output
