@@ -279,6 +279,14 @@ def rank_histogram(twins: list[dict], path: Path, bins: int = 10) -> dict:
     return counts
 
 
+def rank_uniformity(histogram: dict[str, list[int]]) -> dict[str, float | None]:
+    """Chi-square p-value of each factor's rank histogram against uniform ranks."""
+    from scipy.stats import chisquare
+
+    return {f: float(chisquare(h).pvalue) if sum(h) >= 5 * len(h) else None
+            for f, h in histogram.items()}
+
+
 def run_coverage(tier: TierSettings = FAST, surfaces=SURFACES, out: Path | None = None,
                  progress=None) -> dict:
     """Every twin of the tier (``n_twins`` split evenly over ``surfaces``), the coverage table
@@ -309,6 +317,7 @@ def run_coverage(tier: TierSettings = FAST, surfaces=SURFACES, out: Path | None 
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
         result["rank_histogram"] = rank_histogram(twins, out / "rank_histogram.png")
+        result["rank_uniformity_p"] = rank_uniformity(result["rank_histogram"])
         result["plots"] = {"rank_histogram": "rank_histogram.png"}
         write_json_atomic(out / "coverage.json", json.loads(json.dumps(result, default=float)))
     return result

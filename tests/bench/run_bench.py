@@ -352,7 +352,8 @@ def coverage_fast_tier(out: dict | None = None, where: Path = Path("bench-covera
         out[f] = {"inside": row["inside"], "n": row["n"], "coverage": round(row["coverage"], 3),
                   "ci95": [round(v, 3) for v in row["ci95"]], "identified": row["identified"],
                   "by_surface": {s: round(r["coverage"], 3) for s, r in row["by_surface"].items()},
-                  "rank_histogram": result["rank_histogram"][f]}
+                  "rank_histogram": result["rank_histogram"][f],
+                  "rank_uniformity_p": result["rank_uniformity_p"][f]}
     out["goal_met"] = result["goal_met"]
     out["statuses"] = result["statuses"]
     out["cpu_s"], out["wall_s"] = result["cpu_s"], result["wall_s"]
