@@ -295,6 +295,10 @@ class LoopProgress:
                         f"elapsed {format_duration(self.clock() - self.start)}")
         return done
 
+    def note(self, text: str) -> None:
+        """A line of the strategy's own (e.g. the runs a verification predicts it needs)."""
+        self._write(text)
+
     def close(self, status: str) -> None:
         self._write(f"{status} after {self.done} runs ({self.failed} failed) in "
                     f"{format_duration(self.clock() - self.start)}")

@@ -42,6 +42,7 @@ from pathlib import Path
 import numpy as np
 
 from cotcal.calibrate.evaluator import FACTORS, RESPONSE, Evaluator
+from cotcal.calibrate.line_verification import LineVerificationSettings, line_through, verify_along_line
 from cotcal.calibrate.sequential_output import edge_note, mean_wall, write_outputs
 from cotcal.calibrate.surrogate import (
     K_INDEX,
@@ -55,7 +56,7 @@ from cotcal.calibrate.surrogate import (
     propose_batch,
     unit_to_natural,
 )
-from cotcal.calibrate.verification import guarded_interval, replicates_needed, runs_to_decide
+from cotcal.calibrate.verification import replicates_needed
 from cotcal.errors import StatsError
 from cotcal.progress import LoopProgress
 from cotcal.workspace import CampaignLock, write_json_atomic
@@ -119,67 +120,44 @@ def run_sequential(out: Path, evaluate: Evaluator, settings: SequentialSettings,
         runs.extend(done)
         return done
 
-    def pooled_interval(angles: np.ndarray) -> tuple[float, float, float]:
-        """The verification's interval with its sd guarded by the scatter pooled over every
-        replicated point so far (:func:`guarded_interval`)."""
+    def pooled_scatter() -> tuple[float, int]:
+        """The within-point sd pooled over every replicated point so far, and its dof."""
         data = group_points(runs, settings.bounds)
         dof = int(np.maximum(data.n - 1, 0).sum())
-        pooled = math.sqrt(data.pooled_var) if dof else math.nan
-        mean, lo, hi, _ = guarded_interval(angles, pooled, dof, settings.confidence)
-        return mean, lo, hi
+        return (math.sqrt(data.pooled_var) if dof else math.nan), dof
 
-    def verify(params: dict, predicted: tuple[float, float], needed: int | None) -> dict:
-        """Chunks of fresh seeds until the interval is inside or outside target ± tol.
-
-        A chunk is half the runs a confirmation needs at the measured scatter, between
-        ``min_verify_chunk`` and ``verify_chunk``: a quiet heap decides in a few runs, so a fixed
-        chunk of 20 would waste most of a 40-run budget."""
+    def verify(model: Surrogate, x0: np.ndarray, predicted: tuple[float, float], ceiling: float,
+               needed: int | None) -> dict:
+        """The local-regression verification along the surrogate's gradient through ``x0``
+        (:mod:`cotcal.calibrate.line_verification`); its levels are design points of their own,
+        so a verification that does not confirm leaves precise points for the surrogate."""
         label = f"verify-{len(verifications)}"
-        chunk = int(np.clip(math.ceil((needed or settings.verify_chunk) / 2),
-                            settings.min_verify_chunk, settings.verify_chunk))
-        angles = np.empty(0)
-        outcome = "no_budget"
-        while len(runs) + chunk <= settings.max_runs:
-            outcome = "inconclusive"
-            rows = [{**params, "stage": "verify", "point": label, "replicate": take_seed()}
-                    for _ in range(chunk)]
+        line = line_through(model, x0, active, tol, K_INDEX, ceiling)
+
+        def run_levels(levels: list[tuple[float, int]]) -> list[tuple[float, np.ndarray]]:
+            rows = []
+            for s, copies in levels:
+                params = unit_to_natural(line.at(s), settings.bounds)[0]
+                rows += [{**params, "stage": "verify", "point": f"{label}@{s:+.4f}",
+                          "replicate": take_seed()} for _ in range(copies)]
             runs.extend(done := evaluate("verify", rows))
-            new = [d.get(RESPONSE, np.nan) for d in done if d.get("status") == "ok"]
-            angles = np.append(angles, np.asarray(new, float))
-            angles = angles[np.isfinite(angles)]
-            if angles.size < 2:
-                continue
-            mean, lo, hi = pooled_interval(angles)
-            if target - tol <= lo and hi <= target + tol:
-                outcome = "confirmed"
-                break
-            # off by more than half the tolerance, with confidence: confirming it here would cost
-            # 4× the runs of an on-target point; its runs are worth more as data for the surrogate
-            if hi < target - tol / 2 or lo > target + tol / 2:
-                outcome = "rejected"
-                break
-            if angles.size >= settings.max_verify:
-                break
-            # futile: a mean this far from both decisions needs more runs than the cap allows to
-            # reach either (e.g. 0.7° off with a ±0.95° band: ~8000 runs), or more than the
-            # budget left while a point on the target would need less than half as many; stop
-            # and let the surrogate use this precise point to pick a better one
-            if angles.size >= 2 * chunk:
-                to_decide = runs_to_decide(angles, target, tol, settings.confidence)
-                on_target = replicates_needed(float(np.std(angles, ddof=1)), tol,
-                                              settings.confidence) or math.inf
-                left = angles.size + settings.max_runs - len(runs)
-                if to_decide > settings.max_verify or (to_decide > left
-                                                       and to_decide > 2 * on_target):
-                    outcome = "futile"
-                    break
-        mean, lo, hi = pooled_interval(angles) if angles.size else (math.nan,) * 3
-        record = {"params": params, "predicted": predicted[0], "predicted_sd": predicted[1],
-                  "n": int(angles.size), "mean": mean, "ci_deg": [lo, hi],
-                  "confidence": settings.confidence,
-                  "sd": float(np.std(angles, ddof=1)) if angles.size > 1 else math.nan,
-                  "rel_error_pct": abs(mean - target) / target * 100 if angles.size else math.nan,
-                  "outcome": outcome, "runs_so_far": len(runs)}
+            return [(s, np.array([d.get(RESPONSE, np.nan) for d in done
+                                  if d.get("status") == "ok" and d["point"] == f"{label}@{s:+.4f}"], float))
+                    for s, _ in levels]
+
+        guard_sd, guard_dof = pooled_scatter()
+        record = verify_along_line(
+            run_levels, line, LineVerificationSettings(
+                target, tol, settings.confidence, chunk=3 * settings.verify_chunk,
+                min_per_level=max(2, math.ceil(settings.min_verify_chunk / 3)),
+                max_runs=settings.max_verify, expected_runs=needed),
+            settings.max_runs - len(runs), guard_sd=guard_sd, guard_dof=guard_dof,
+            note=getattr(evaluate, "note", lambda text: None))
+        params = unit_to_natural(line.at(record["s_star"]), settings.bounds)[0]
+        record.update({"params": params, "predicted": predicted[0], "predicted_sd": predicted[1],
+                       "confidence": settings.confidence,
+                       "rel_error_pct": abs(record["mean"] - target) / target * 100,
+                       "runs_so_far": len(runs)})
         verifications.append(record)
         return record
 
@@ -256,9 +234,10 @@ def run_sequential(out: Path, evaluate: Evaluator, settings: SequentialSettings,
             if sure.any() or (explored and close.any()):
                 pool = sure if sure.any() else close
                 pick = int(np.flatnonzero(pool)[np.argmin(sd[pool])])
-                params = unit_to_natural(candidates[pick], settings.bounds)[0]
-                solution = {"params": params, "predicted": float(mean[pick]), "predicted_sd": float(sd[pick])}
-                record = verify(params, (float(mean[pick]), float(sd[pick])), needed)
+                record = verify(model, candidates[pick], (float(mean[pick]), float(sd[pick])), ceiling,
+                                needed)
+                solution = {"params": record["params"], "predicted": float(mean[pick]),
+                            "predicted_sd": float(sd[pick])}
                 if record["outcome"] == "confirmed":
                     status = "verified"
                     break

@@ -45,9 +45,12 @@ def test_reaches_and_confirms_the_target(tmp_path):
     # confirmed = the whole confidence interval inside target ± 2 %
     lo, hi = ver["ci_deg"]
     assert ver["outcome"] == "confirmed" and 35 * 0.98 <= lo <= hi <= 35 * 1.02
-    # chunks of half the runs a confirmation needs at the measured scatter, 4 … verify_chunk
-    chunk = min(8, max(4, math.ceil(summary["evidence"]["runs_to_confirm_min"] / 2)))
-    assert ver["n"] % chunk == 0 and summary["runs"]["total"] <= 400
+    # a local line: three replicated levels along the surrogate's gradient, the first look half
+    # what one point needs at the pooled scatter (at least 2 runs a level), later ones ≤ 3 chunks
+    assert ver["method"] == "local line" and len(ver["levels"]) == 3
+    first = max(2, math.ceil(summary["evidence"]["runs_to_confirm_min"] / 2 / 3))
+    assert all(level["n"] >= first for level in ver["levels"]) and summary["runs"]["total"] <= 400
+    assert ver["lack_of_fit"]["p"] >= 0.05
     assert summary["runs"]["by_stage"]["initial"] == 8 * 4
     fam = summary["family"]
     assert fam["n_consistent"] > 0
@@ -55,7 +58,7 @@ def test_reaches_and_confirms_the_target(tmp_path):
         lo, hi = fam["credible_range_5_95"][f]
         assert BOUNDS[f][0] <= lo <= hi <= BOUNDS[f][1]
     assert (tmp_path / "runs.csv").exists() and (tmp_path / "sequential.png").exists()
-    assert max(calls[1:]) <= 8  # batches of 2 points × 4 replicates, verification chunks of 8
+    assert max(calls[1:]) <= 3 * 8  # batches of 2 points × 4 replicates, verification looks ≤ 3 × 8
     assert summary["evidence"]["noise_sd_deg"] == pytest.approx(1.0, rel=0.3)
 
 
@@ -116,7 +119,7 @@ def test_a_verification_capped_before_its_interval_decides_is_only_provisional(t
     summary = run_sequential(tmp_path, evaluate, settings)
     assert summary["status"] == "verified_mean_only"
     ver = summary["verification"]
-    assert ver["outcome"] == "inconclusive" and ver["n"] == 20 and ver["rel_error_pct"] <= 2.0
+    assert ver["outcome"] == "inconclusive" and 18 <= ver["runs"] <= 20 and ver["rel_error_pct"] <= 2.0
     lo, hi = ver["ci_deg"]
     assert lo < 35 * 0.98 or hi > 35 * 1.02
     assert "provisional" in summary["warnings"][0] and summary["calibrated"]
@@ -183,25 +186,31 @@ def test_every_factor_fixed_is_refused(tmp_path):
         run_sequential(tmp_path, lambda stage, rows: [], SequentialSettings(target=30.0, bounds=bounds))
 
 
-def test_a_verification_the_budget_cannot_decide_gives_way_to_a_better_point(tmp_path):
-    """A point 0.5° off a ±0.7° band needs ~30 runs to confirm: with a 40-run budget the
-    verification stops as futile once the budget cannot decide it, its runs correct the
-    surrogate, and a second point is verified."""
+def test_a_candidate_off_target_is_confirmed_where_the_line_crosses_it(tmp_path):
+    """The surrogate's candidate is a few tenths off (4 start points of 2 runs): one point would
+    need (z·σ/(tol − |bias|))² runs, the line through it places its answer at the crossing and
+    confirms within a 40-run budget, at a parameter set other than the candidate."""
     bounds = {"restitution": (0.168, 0.168), "rolling_friction": (0.02, 0.30),
               "static_friction": (0.20, 0.80), "cohesion_energy_density": (0.0, 0.0)}
-    rng = np.random.default_rng(108)
+    rng = np.random.default_rng(100)
+
+    def angle(p):
+        return (16 + 60 * p["rolling_friction"] - 60 * p["rolling_friction"] ** 2
+                + 14 * p["static_friction"] - 5 * p["static_friction"] ** 2)
 
     def evaluate(stage, rows):
-        return [{**r, "status": "ok", "repose_angle_deg": 16 + 60 * r["rolling_friction"]
-                 - 60 * r["rolling_friction"] ** 2 + 14 * r["static_friction"]
-                 - 5 * r["static_friction"] ** 2 + rng.normal(0, 0.6)} for r in rows]
+        return [{**r, "status": "ok", "repose_angle_deg": angle(r) + rng.normal(0, 0.6)} for r in rows]
 
     settings = SequentialSettings(target=34.5, bounds=bounds, n_initial=4, replicates=2,
                                   verify_chunk=20, min_verify_chunk=4, max_runs=40, seed=8)
     summary = run_sequential(tmp_path, evaluate, settings)
-    outcomes = [v["outcome"] for v in summary["verifications"]]
-    assert outcomes[0] == "futile" and outcomes[-1] == "confirmed", summary["verifications"]
     assert summary["status"] == "verified" and summary["runs"]["total"] <= 40
+    ver = summary["verification"]
+    assert ver["outcome"] == "confirmed" and ver["s_star"] != 0.0
+    lo, hi = ver["ci_deg"]
+    assert lo <= angle(summary["solution"]["params"]) <= hi
+    assert summary["calibrated"]["particle-particle.rolling_friction"] == summary["solution"]["params"][
+        "rolling_friction"]
 
 
 def test_a_proposed_point_on_the_box_edge_is_named_in_the_message():

@@ -1,0 +1,300 @@
+"""The sequential strategy's verification: a local regression along the identified direction.
+
+Why not one point. A confirmation at one parameter set x needs the t interval of its mean inside
+target ± tol, i.e. ``n ≈ (z·σ / (tol − |bias|))²`` runs, where bias = θ(x) − T is how far the
+surrogate's candidate is off. On cotton (σ ≈ 14.5°, tol = 0.95°) that is ~900 runs on target but
+~1900 at a bias of 0.3° and ~4000 at 0.5°; the surrogate, fitted to point means of 8 runs, cannot
+place its candidate closer than a few tenths of a degree, so single-point verifications were
+started and abandoned until the budget ran out.
+
+What is done instead. Runs are placed at three levels s = c − 1, c, c + 1 on a line
+x(s) = x₀ + s·h·g through the candidate x₀, along the surrogate's gradient g (the direction the
+angle identifies; for cotton, mostly the cohesion), with the step h sized so that the surrogate
+predicts a change of :data:`STEP_TOLERANCES` tolerances per step (small enough for the response
+to be straight, large enough that a bias of a few tenths moves the answer by a fraction of a
+step). A straight line θ(s) = a + b·s is fitted by least squares to every run of the
+verification, and the reported solution is x(s*), where s* is the line's crossing of the target,
+clipped to the sampled range. Its mean is estimated by the line at s*, with the regression's
+standard error ``σ̂·sqrt(1/N + (s* − s̄)²/S_ss)`` and Student's t with the residual dof N − 2. With
+s* within a few tenths of the design centre this is within ~10 % of σ²/N, so the confirmation
+costs about (z·σ/tol)² runs (N*) whatever the candidate's bias. If the crossing lies beyond the
+sampled levels (the candidate was off by more than a step), the design moves along the line to
+it (at most :data:`MAX_MOVES` times) and keeps every run already made: they stay on the line.
+
+What "confirmed" means is unchanged: the ``confidence`` interval of the mean at the reported
+parameter set lies inside target ± tol. Three guards keep that honest:
+
+- **Lack of fit.** Every level is replicated, so the residual splits into pure error (within
+  levels, N − L dof) and lack of fit (L − 2 dof); the F test of lack of fit against pure error runs
+  whenever the interval would confirm, and a significant lack of fit (p < :data:`LACK_OF_FIT_P`)
+  rejects the verification (outcome ``lack_of_fit``): its runs become data for the surrogate.
+- **Small samples.** While the residual dof are below :data:`GUARD_DOF`, the sd used is the larger
+  of the residual sd and the scatter pooled over the campaign's replicated points (with that
+  estimate's dof), so a lucky quiet start cannot confirm.
+- **Sequential looks.** The interval is re-computed after every chunk and the loop stops at the
+  first look whose interval fits. When the crossing lies inside the sampled range the estimate at
+  s* *is* the target, so the stopping rule depends on the data almost only through σ̂ and s*, not
+  through the error of the mean: it is a fixed-width sequential interval (Chow & Robbins 1965),
+  whose coverage tends to the nominal level. tests/unit/calibrate/test_line_verification.py
+  measures the coverage of the interval at the reported point by simulation.
+
+The runs needed are predicted after the first chunk (at most :data:`FIRST_LOOK` runs) from σ̂ and
+s*, printed, and recorded (``predicted_runs``); a verification whose prediction exceeds its cap
+or what the budget leaves stops as ``futile``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+#: The surrogate's predicted change of the angle over one step of the line, in tolerances.
+STEP_TOLERANCES = 2.0
+#: The step's length in the unit cube stays within these bounds (a flat or noisy surrogate
+#: gradient must not throw the levels across the box).
+STEP_BOUNDS = (0.01, 0.12)
+#: The surrogate's predicted bias of the line at its centre (from its bend) stays below this share
+#: of the tolerance.
+CURVATURE_SHARE = 0.1
+#: The design may move to the line's crossing this many times before the verification gives up.
+MAX_MOVES = 2
+#: Lack of fit against pure error rejects a confirmation below this p value.
+LACK_OF_FIT_P = 0.05
+#: Below this many residual dof, the pooled scatter guards the sd.
+GUARD_DOF = 60
+#: Runs of the first look, after which the runs needed are predicted.
+FIRST_LOOK = 30
+
+
+@dataclass(frozen=True)
+class Line:
+    """x(s) = centre + s·step in the unit cube, for s in [s_min, s_max] (inside the box)."""
+
+    centre: np.ndarray
+    step: np.ndarray
+    s_min: float
+    s_max: float
+    slope_deg: float  # the surrogate's predicted change per step
+
+    def at(self, s: float) -> np.ndarray:
+        return self.centre + s * self.step
+
+
+def line_through(model, x0: np.ndarray, active: np.ndarray, tol: float, k_index: int,
+                 k_ceiling: float) -> Line:
+    """The line through ``x0`` along the surrogate's gradient (central differences over the
+    searched factors), its step sized for :data:`STEP_TOLERANCES` tolerances, clipped to the box
+    and below the cohesion ceiling."""
+    eps = 0.02
+    grad = np.zeros(x0.size)
+    for i in np.flatnonzero(active):
+        lo, hi = x0.copy(), x0.copy()
+        lo[i], hi[i] = max(0.0, x0[i] - eps), min(1.0, x0[i] + eps)
+        mean, _ = model.predict(np.vstack([lo, hi]))
+        grad[i] = (mean[1] - mean[0]) / (hi[i] - lo[i])
+    norm = float(np.linalg.norm(grad))
+    if norm == 0.0:  # a flat surrogate: fall back to the cohesion axis (or the first searched one)
+        grad[k_index if active[k_index] else int(np.flatnonzero(active)[0])] = 1.0
+        norm = 1.0
+    length = float(np.clip(STEP_TOLERANCES * tol / norm, *STEP_BOUNDS))
+    # a line through a bend: with equal runs at c − 1, c, c + 1 the fit at the centre is off by
+    # 2/3 of the curvature per step (c₂ in θ = a + b·s + c₂·s²); shrink the step (c₂ ∝ h²) until the
+    # surrogate's own bend costs at most CURVATURE_SHARE of the tolerance
+    for _ in range(4):
+        ahead, back = np.clip(x0 + grad / norm * length, 0, 1), np.clip(x0 - grad / norm * length, 0, 1)
+        mean, _ = model.predict(np.vstack([back, x0, ahead]))
+        bend = abs(mean[0] + mean[2] - 2 * mean[1]) / 2
+        if 2 / 3 * bend <= CURVATURE_SHARE * tol or length <= STEP_BOUNDS[0]:
+            break
+        length = max(STEP_BOUNDS[0], length * math.sqrt(CURVATURE_SHARE * tol / (2 / 3 * bend)))
+    step = grad / norm * length
+    upper = np.where(np.arange(x0.size) == k_index, k_ceiling, 1.0)
+    s_min, s_max = -math.inf, math.inf
+    for i in np.flatnonzero(step):
+        a, b = (0.0 - x0[i]) / step[i], (upper[i] - x0[i]) / step[i]
+        s_min, s_max = max(s_min, min(a, b)), min(s_max, max(a, b))
+    return Line(x0.copy(), step, min(s_min, 0.0), max(s_max, 0.0), norm * length)
+
+
+@dataclass(frozen=True)
+class LineFit:
+    """The straight line over a verification's runs and the interval at its reported point."""
+
+    n: int
+    levels: int
+    intercept: float
+    slope: float
+    slope_se: float
+    s_star: float
+    mean: float
+    ci: tuple[float, float]
+    sd: float
+    dof: int
+    lack_of_fit_f: float
+    lack_of_fit_p: float
+    crossing: float
+    predicted_runs: float  # at the present crossing (noisy while the line is)
+    floor_runs: float  # at the design's centre: no design of this kind needs fewer
+
+
+def fit_line(s: np.ndarray, y: np.ndarray, target: float, tol: float, confidence: float,
+             guard_sd: float = math.nan, guard_dof: int = 0) -> LineFit:
+    """Least-squares line y = a + b·s, its crossing of ``target`` (s* clipped to the sampled
+    range), the t interval of the mean at s*, the lack-of-fit F test and the total runs the same
+    design would need for the interval to be ±tol wide."""
+    from scipy.stats import f as fisher
+    from scipy.stats import t as student
+
+    s, y = np.asarray(s, float), np.asarray(y, float)
+    n = s.size
+    s_bar = float(s.mean())
+    sss = float(np.sum((s - s_bar) ** 2))
+    y_bar = float(y.mean())
+    slope = float(np.sum((s - s_bar) * (y - y_bar)) / sss) if sss > 0 else 0.0
+    resid = y - (y_bar + slope * (s - s_bar))
+    dof = n - 2 if sss > 0 else n - 1
+    sd = math.sqrt(float(np.sum(resid**2)) / dof) if dof > 0 else math.nan
+    if dof < GUARD_DOF and math.isfinite(guard_sd) and guard_sd > sd and guard_dof > dof:
+        sd, dof = guard_sd, guard_dof
+    crossing = s_bar + (target - y_bar) / slope if slope else (math.inf if target > y_bar else -math.inf)
+    s_star = float(np.clip(crossing, s.min(), s.max()))
+    lever = 1 / n + ((s_star - s_bar) ** 2 / sss if sss > 0 else 0.0)
+    tq = float(student.ppf(0.5 + confidence / 2, dof)) if dof > 0 else math.nan
+    mean = y_bar + slope * (s_star - s_bar)
+    half = tq * sd * math.sqrt(lever)
+    # lack of fit: level means against the line, over pure error within the levels
+    values, index = np.unique(s, return_inverse=True)
+    level_mean = np.bincount(index, y) / np.bincount(index)
+    pure = float(np.sum((y - level_mean[index]) ** 2))
+    lof_dof, pure_dof = values.size - 2, n - values.size
+    lof_f, lof_p = math.nan, math.nan
+    if lof_dof > 0 and pure_dof > 0 and pure > 0:
+        lof_f = (float(np.sum(resid**2)) - pure) / lof_dof / (pure / pure_dof)
+        lof_p = float(fisher.sf(lof_f, lof_dof, pure_dof))
+    # the same design shape at N runs: lever·n is fixed, so the half-width shrinks as 1/sqrt(N)
+    floor = (tq * sd / tol) ** 2 if math.isfinite(half) else math.inf
+    predicted = floor * lever * n
+    slope_se = sd / math.sqrt(sss) if sss > 0 else math.inf
+    return LineFit(n, int(values.size), y_bar - slope * s_bar, slope, slope_se, s_star, float(mean),
+                   (float(mean - half), float(mean + half)), sd, dof, lof_f, lof_p, float(crossing),
+                   float(predicted), float(floor))
+
+
+@dataclass(frozen=True)
+class LineVerificationSettings:
+    target: float
+    tol: float
+    confidence: float
+    chunk: int  # runs per look after the first (spread over the three levels)
+    min_per_level: int = 2
+    max_runs: int = 2000  # this verification's cap
+    expected_runs: int | None = None  # what one on-target point needs at the pooled scatter
+
+
+def verify_along_line(run_levels: Callable[[list[tuple[float, int]]], list[tuple[float, np.ndarray]]],
+                      line: Line, settings: LineVerificationSettings, budget: int, *,
+                      guard_sd: float = math.nan, guard_dof: int = 0,
+                      note: Callable[[str], None] = lambda text: None) -> dict:
+    """Chunks of runs at the levels c − 1, c, c + 1 of ``line`` until the interval at the line's
+    crossing is inside target ± tol (``confirmed``, or ``lack_of_fit``), the crossing stays
+    outside the reach of :data:`MAX_MOVES` moves (``rejected``), the predicted runs exceed the
+    cap or ``budget`` (``futile``), or ``budget`` is spent (``inconclusive``/``no_budget``).
+
+    ``run_levels([(s, n), …])`` runs n fresh seeds at x(s) for each level and returns the
+    successful angles per level. Returns the verification record (``s_star``, fit, levels …)."""
+    target, tol = settings.target, settings.tol
+    # centred on the candidate unless the box cuts the line shorter than a step on one side
+    centre = float(np.clip(0.0, line.s_min + 1, line.s_max - 1)) if line.s_max - line.s_min >= 2 \
+        else (line.s_min + line.s_max) / 2
+    moves = 0
+    s_all, y_all = np.empty(0), np.empty(0)
+    spent, outcome, fit, predicted_first, predicted_crossing = 0, "no_budget", None, None, None
+    # the first look: half what one point would need at the pooled scatter, at most FIRST_LOOK
+    first = FIRST_LOOK if settings.expected_runs is None else min(FIRST_LOOK, settings.expected_runs / 2)
+    per_level = max(settings.min_per_level, math.ceil(first / 3))
+    while True:
+        levels = _levels(centre, line)
+        room = (min(budget, settings.max_runs) - spent) // len(levels)  # the cap is never passed
+        if room < settings.min_per_level:
+            break
+        ask = [(s, min(per_level, room)) for s in levels]
+        outcome = "inconclusive"
+        for s, angles in run_levels(ask):
+            angles = angles[np.isfinite(angles)]
+            s_all, y_all = np.append(s_all, np.full(angles.size, s)), np.append(y_all, angles)
+        spent += sum(k for _, k in ask)
+        if np.unique(s_all).size < 2 or s_all.size < 4:
+            continue
+        fit = fit_line(s_all, y_all, target, tol, settings.confidence, guard_sd, guard_dof)
+        if predicted_first is None:
+            predicted_first, predicted_crossing = fit.floor_runs, fit.predicted_runs
+            note(f"verification along the line: {fit.n} runs, sd {fit.sd:.2f}°, slope "
+                 f"{fit.slope:.2f}°/step, crossing at s = {fit.crossing:+.2f}: the interval needs "
+                 f"≈ {_runs(fit.floor_runs)} runs in all (N*; {_runs(fit.predicted_runs)} if the "
+                 f"crossing stays there), {budget} left")
+        lo, hi = fit.ci
+        reached = target - tol <= lo and hi <= target + tol
+        if reached:
+            outcome = "lack_of_fit" if fit.lack_of_fit_p < LACK_OF_FIT_P else "confirmed"
+            break
+        # the crossing lies beyond the sampled levels, and the slope says so with confidence:
+        # move the design there, keeping the runs made (they are on the same line)
+        if not s_all.min() - 0.5 <= fit.crossing <= s_all.max() + 0.5 \
+                and abs(fit.slope) > 2 * fit.slope_se:
+            if moves >= MAX_MOVES or not line.s_min <= fit.crossing <= line.s_max:
+                outcome = "rejected"
+                break
+            moves += 1
+            centre = float(np.clip(fit.crossing, line.s_min + 1, line.s_max - 1))
+            note(f"verification moves along the line to s = {centre:+.2f} (crossing "
+                 f"{fit.crossing:+.2f}, slope {fit.slope:.2f} ± {fit.slope_se:.2f}°/step)")
+            continue
+        # futile only on the floor: the crossing of an early line is too noisy to price
+        if spent >= 2 * FIRST_LOOK and fit.floor_runs > min(settings.max_runs, budget):
+            outcome = "futile"
+            break
+        per_level = max(settings.min_per_level,
+                        math.ceil(min(settings.chunk, (fit.predicted_runs - spent) / 2) / 3))
+    record = {"method": "local line", "outcome": outcome, "n": int(s_all.size), "runs": spent,
+              "moves": moves, "predicted_runs": predicted_first,
+              "predicted_runs_at_crossing": predicted_crossing,
+              "line": {"centre": line.centre.tolist(), "step": line.step.tolist(),
+                       "predicted_slope_deg": line.slope_deg}}
+    if fit is None:
+        return {**record, "s_star": 0.0, "mean": math.nan, "ci_deg": [math.nan, math.nan],
+                "sd": math.nan, "levels": []}
+    values = np.unique(s_all)
+    bend = _bend(s_all, y_all)
+    return {**record, "bend_deg": bend, "s_star": fit.s_star, "mean": fit.mean, "ci_deg": list(fit.ci), "sd": fit.sd,
+            "dof": fit.dof, "slope_deg_per_step": fit.slope, "slope_se": fit.slope_se,
+            "crossing": fit.crossing, "floor_runs_final": fit.floor_runs,
+            "lack_of_fit": {"F": fit.lack_of_fit_f, "p": fit.lack_of_fit_p,
+                            "dof": [int(fit.levels - 2), int(fit.n - fit.levels)]},
+            "levels": [{"s": float(v), "n": int(np.sum(s_all == v)),
+                        "mean": float(np.mean(y_all[s_all == v]))} for v in values]}
+
+
+def _levels(centre: float, line: Line) -> list[float]:
+    """c − 1, c, c + 1, squeezed into the box if the line is shorter than two steps there."""
+    lo, hi = max(line.s_min, centre - 1), min(line.s_max, centre + 1)
+    return sorted({round(lo, 6), round((lo + hi) / 2, 6), round(hi, 6)})
+
+
+def _runs(value: float) -> str:
+    return f"{value:.0f}" if math.isfinite(value) else "∞"
+
+
+def _bend(s: np.ndarray, y: np.ndarray) -> list[float] | None:
+    """The data's own curvature per step, c₂ of a quadratic least-squares fit, with its standard
+    error (None below three levels): how far the straight line could be bent, for the record."""
+    if np.unique(s).size < 3 or s.size < 4:
+        return None
+    design = np.column_stack([np.ones_like(s), s - s.mean(), (s - s.mean()) ** 2])
+    coef, *_ = np.linalg.lstsq(design, y, rcond=None)
+    resid = y - design @ coef
+    var = float(resid @ resid) / (s.size - 3)
+    cov = var * np.linalg.inv(design.T @ design)
+    return [float(coef[2]), float(math.sqrt(cov[2, 2]))]
