@@ -12,15 +12,15 @@ answer is, and the replicate scatter (sd ~15° for the 12-sphere heap) is modell
    lower confidence bound on the distance to the target, ``|μ(x) − T| − κ σ(x)``, with "kriging
    believer" fantasies so a batch does not collapse on one point; batches run in parallel;
 3. when the surrogate puts a point within half the tolerance of the target and is sure of it to
-   within the tolerance (or the exploration budget is spent), a *sequential verification* runs
-   there in chunks of ``verify_chunk`` fresh seeds and stops as soon as the confidence interval of
-   the mean lies inside target ± tolerance (confirmed) or outside target ± tolerance/2 (rejected:
-   confirming a point that far off would cost 4× the runs), or as soon as either decision would
-   take more than ``max_verify`` runs, or more than the budget left where an on-target point
-   would need under half as many (futile); the runs of a rejected or
-   futile verification join the data as one precise point and the loop goes on. A chunk is half
-   the runs a confirmation needs at the measured scatter (``min_verify_chunk`` …
-   ``verify_chunk``); the interval's sd is the larger of the runs' own and the pooled scatter;
+   within the tolerance (or the exploration budget is spent), a *verification along a line*
+   (:mod:`cotcal.calibrate.line_verification`): replicated runs at three levels on the line
+   through that point along the surrogate's gradient, a straight-line fit, the reported solution
+   where the line crosses the target, confirmed when the regression's t interval there lies inside
+   target ± tolerance and the line shows no lack of fit against pure error. Its cost is about
+   N* = (t·σ/tol)² runs whatever the candidate's bias (one point a few tenths off would need
+   several N*); it predicts N* after its first look (≤ 30 runs) and moves along the line when the
+   crossing lies beyond its levels. The runs of a verification that does not confirm join the
+   data as precise points (one per level) and the loop goes on;
 4. if even the optimistic bound max μ + 2σ over the box stays below the target (or min μ − 2σ
    above it), the point where the surrogate sees the best chance is measured (one probe per
    searched factor at most), and if the bound still stays short the target is declared
@@ -322,6 +322,7 @@ def run_sequential_repose(case, out: Path, runner_settings, *, executor, progres
     resumable point store in ``out/runs``.
     """
     from cotcal.calibrate.evaluator import LiggghtsEvaluator
+    from cotcal.calibrate.sequential_plan import start_design
     from cotcal.vtests import repose
 
     test = repose.test_config(case)
@@ -333,9 +334,7 @@ def run_sequential_repose(case, out: Path, runner_settings, *, executor, progres
     workers = max(1, getattr(executor, "workers", 1))
     settings = SequentialSettings(
         target=test.target_angle_deg, bounds=bounds, tolerance_pct=tolerance_pct,
-        # 2k space-filling points over the k searched factors, but never more than half the budget
-        n_initial=n_initial or max(min(4, max_runs // replicates),
-                                   min(2 * n_searched, max_runs // (2 * replicates))),
+        n_initial=n_initial or start_design(n_searched, max_runs, replicates),
         replicates=replicates, batch_size=2,
         # verification chunks: half what a confirmation needs at the measured scatter, at least
         # one run per worker twice over, at most 10 per worker (hundreds are needed at ~15° sd)
@@ -386,6 +385,7 @@ def add_case_outputs(case, out: Path, summary: dict) -> dict:
             "solution": params,
             "verification mean [°]": ver.get("mean"), "verification CI [°]": ver.get("ci_deg"),
             "verification runs": ver.get("n"), "verification outcome": ver.get("outcome"),
+            "verification: runs predicted after its first look (N*)": ver.get("predicted_runs"),
             "credible range per factor (5–95 %)": {
                 f: f"{lo:.4g} – {hi:.4g}" for f, (lo, hi) in summary["family"]["credible_range_5_95"].items()},
         },
@@ -409,6 +409,11 @@ def print_summary(summary: dict, echo) -> None:
         echo(f"  verification ({ver['outcome']}): {ver['mean']:.2f}° over {ver['n']} runs, "
              f"{ver['confidence']:.0%} CI {lo:.2f}–{hi:.2f}° (error {ver['rel_error_pct']:.2f} %, "
              f"target {summary['target_deg']}° ± {summary['tolerance_pct']} %)")
+        if ver.get("method") == "local line" and ver.get("levels"):
+            lof = ver.get("lack_of_fit") or {}
+            echo(f"    a line over {len(ver['levels'])} levels ({ver['moves']} moves), answer at "
+                 f"s = {ver['s_star']:+.2f} steps; N* predicted after the first look: "
+                 f"{_count(ver.get('predicted_runs'))}; lack of fit p = {_count(lof.get('p'), '.3g')}")
     fam = summary["family"]
     echo(f"  parameter sets predicted within ±{summary['tolerance_pct']} %: {fam['n_consistent']} of "
          f"{fam['n_candidates']} candidates")
@@ -421,3 +426,7 @@ def print_summary(summary: dict, echo) -> None:
         echo(f"  warning: {warning}")
     if summary.get("message"):
         echo(f"  {summary['message']}")
+
+
+def _count(value, spec: str = ".0f") -> str:
+    return format(value, spec) if isinstance(value, int | float) and math.isfinite(value) else "–"

@@ -1,5 +1,6 @@
 """Verification statistics shared by the strategies: relative error, the t confidence interval of a
-mean, replicates a stated precision needs, and the futility rule of a sequential verification.
+mean and the replicates a stated precision needs (the sequential strategy's own verification is
+:mod:`cotcal.calibrate.line_verification`).
 """
 
 from __future__ import annotations
@@ -37,41 +38,3 @@ def confidence_interval(values: np.ndarray, confidence: float) -> tuple[float, f
 
     lo, hi = t_interval(np.asarray(values, float).tolist(), confidence)
     return (float(lo), float(hi))
-
-
-def guarded_interval(angles: np.ndarray, pooled_sd: float, pooled_dof: int,
-                     confidence: float) -> tuple[float, float, float, float]:
-    """Mean and t interval of a verification that never trusts a lucky small sample: the sd is the
-    larger of the runs' own sd and the scatter pooled over every replicated point (with the dof
-    of whichever is used). Four runs can show half the true sd by chance, and a sequential
-    verification that stops on the first narrow interval would confirm on that luck.
-
-    Returns (mean, low, high, the sd used)."""
-    from scipy.stats import t as student
-
-    angles = np.asarray(angles, float)
-    n = angles.size
-    if n < 2:
-        return (float(np.mean(angles)) if n else math.nan, math.nan, math.nan, math.nan)
-    own = float(np.std(angles, ddof=1))
-    sd, dof = (pooled_sd, pooled_dof) if math.isfinite(pooled_sd) and pooled_dof > n - 1 \
-        and pooled_sd > own else (own, n - 1)
-    half = float(student.ppf(0.5 + confidence / 2, dof)) * sd / math.sqrt(n)
-    mean = float(np.mean(angles))
-    return mean, mean - half, mean + half, sd
-
-
-def runs_to_decide(angles: np.ndarray, target: float, tol: float, confidence: float) -> float:
-    """Runs at which the interval of this mean would be inside target ± tol (confirm) or outside
-    target ± tol/2 (reject), at the present mean and sd; the smaller of the two."""
-    from scipy.stats import norm
-
-    z = float(norm.ppf(0.5 + confidence / 2))
-    off = abs(float(np.mean(angles)) - target)
-    sd = float(np.std(angles, ddof=1))
-    needed = math.inf
-    if off < tol:
-        needed = min(needed, (z * sd / (tol - off)) ** 2)
-    if off > tol / 2:
-        needed = min(needed, (z * sd / (off - tol / 2)) ** 2)
-    return needed

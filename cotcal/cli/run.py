@@ -14,16 +14,41 @@ from cotcal.cli.common import CaseArg, JsonOpt, LiggghtsOpt, SetOpt, UseOpt, emi
 @handle_errors
 def plan(case: CaseArg,
          test: Annotated[str, typer.Argument(help="virtual test: drop | incline | roll | repose | spread")],
-         set_: SetOpt = None, json_out: JsonOpt = False) -> None:
+         set_: SetOpt = None, json_out: JsonOpt = False,
+         strategy: Annotated[str, typer.Option(
+             help="repose only: paper | sequential (`cotcal calibrate repose --strategy`)")] = "paper",
+         noise_sd: Annotated[float | None, typer.Option(
+             min=0.0, help="--strategy sequential: the single-run sd of the angle, ° [default: the "
+                           "campaign's own summary.json if there is one]")] = None,
+         max_runs: Annotated[int | None, typer.Option(
+             min=8, help="--strategy sequential: run budget [default: the case's sequential_max_runs]")] = None,
+         ) -> None:
     """Show what `cotcal run TEST CASE` will cost: runs, atoms, time step, steps, wall time, disk.
 
-    Example: cotcal plan cases/cotton.toml drop
+    Example: cotcal plan cases/cotton.toml drop;
+    cotcal plan cases/cotton.toml repose --strategy sequential --noise-sd 14.5
     """
     from cotcal.campaign import plan_test
     from cotcal.config import load_case
+    from cotcal.errors import ConfigError
 
+    if strategy not in ("paper", "sequential") or (strategy == "sequential" and test != "repose"):
+        raise ConfigError(f"--strategy {strategy!r} for {test}: expected 'paper', or 'sequential' with "
+                          "the repose test (the other tests are sweeps)")
     loaded = load_case(case, set_)
-    rows = plan_test(test, loaded)
+    notes: list[str] = []
+    terms = None
+    if strategy == "sequential":
+        from cotcal.calibrate.sequential_plan import plan_notes, stage_run_counts
+        from cotcal.vtests import get_test
+
+        counts, terms = stage_run_counts(loaded, noise_sd=noise_sd, max_runs=max_runs)
+        cost = get_test("repose").run_cost(loaded)
+        rows = [{"setup": stage, "atoms": cost["atoms"], "runs": runs,
+                 **{k: v for k, v in cost.items() if k != "atoms"}} for stage, runs in counts.items()]
+        notes = plan_notes(terms)
+    else:
+        rows = plan_test(test, loaded)
     jobs = os.cpu_count() or 1
     total_runs = sum(r["runs"] for r in rows)
     total_cpu = sum(r["runs"] * r["est_wall_s_per_run"] for r in rows)
@@ -33,6 +58,8 @@ def plan(case: CaseArg,
     payload = {"test": test, "case": str(case), "setups": rows, "total_runs": total_runs,
                "est_cpu_s": total_cpu, "est_wall_s": wall, "jobs": jobs,
                "est_disk_mb": sum(r["runs"] * r["disk_mb_per_run"] for r in rows)}
+    if terms is not None:
+        payload.update({"strategy": strategy, "verification": terms, "notes": notes})
     if json_out:
         emit_json(payload)
         return
@@ -54,6 +81,8 @@ def plan(case: CaseArg,
     console.print(table)
     console.print(f"{total_runs} runs, ≈ {total_cpu:.0f} CPU-s, ≈ {wall:.0f} s wall "
                   f"({wall / 3600:.2f} h) on {jobs} cores, ≈ {payload['est_disk_mb']:.1f} MB on disk")
+    for note in notes:
+        console.print(note)
 
 
 @handle_errors

@@ -134,20 +134,6 @@ def test_a_budget_too_small_for_one_verification_chunk_ends_instead_of_looping(t
     assert summary["verifications"][-1]["outcome"] == "no_budget"
 
 
-def test_runs_to_decide_is_the_cheaper_of_confirming_and_rejecting():
-    from cotcal.calibrate.verification import runs_to_decide
-
-    rng = np.random.default_rng(0)
-    noise = rng.normal(0, 1, 4000)
-    noise = (noise - noise.mean()) / noise.std(ddof=1) * 10.0  # sd exactly 10
-    # on target: confirming needs (1.96·10/0.95)² ≈ 426 runs; rejecting is impossible
-    assert runs_to_decide(47.46 + noise, 47.46, 0.95, 0.95) == pytest.approx(426, rel=0.01)
-    # 0.7° off, between tol/2 and tol: both decisions cost thousands (the "grey zone")
-    assert runs_to_decide(48.16 + noise, 47.46, 0.95, 0.95) > 6000
-    # 3° off: rejected quickly
-    assert runs_to_decide(50.46 + noise, 47.46, 0.95, 0.95) == pytest.approx(60.25, rel=0.01)
-
-
 def test_fixed_factors_are_held_and_a_quiet_heap_confirms_in_a_few_dozen_runs(tmp_path):
     """LOW = HIGH holds a factor (a dry seed: no cohesion; restitution from the source): every run
     is at its value, the start design covers only the searched factors, and at a ~0.6° scatter
