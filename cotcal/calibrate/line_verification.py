@@ -17,9 +17,14 @@ verification, and the reported solution is x(s*), where s* is the line's crossin
 clipped to the sampled range. Its mean is estimated by the line at s*, with the regression's
 standard error ``σ̂·sqrt(1/N + (s* − s̄)²/S_ss)`` and Student's t with the residual dof N − 2. With
 s* within a few tenths of the design centre this is within ~10 % of σ²/N, so the confirmation
-costs about (z·σ/tol)² runs (N*) whatever the candidate's bias. If the crossing lies beyond the
-sampled levels (the candidate was off by more than a step), the design moves along the line to
-it (at most :data:`MAX_MOVES` times) and keeps every run already made: they stay on the line.
+costs about (z·σ/tol)² runs (N*) whatever the candidate's bias. When the design's centre is off target
+with confidence and the crossing lies more than half a step away (the candidate was off by more
+than the step is worth), the levels move along the line towards it (at most two steps at a time,
+:data:`MAX_MOVES` times) and every run already made is kept: they stay on the line, and as the
+new runs accrue s̄ approaches s*, so the lever term shrinks back towards σ²/N. (Cotton, seed 0,
+before the moves: a candidate 2.6° off, its crossing a step away, the lever 2.5×, 1488 runs short
+of a decision.) Choosing levels from earlier runs keeps least squares valid: the design is
+predictable from the past (Lai & Wei 1982).
 
 What "confirmed" means is unchanged: the ``confidence`` interval of the mean at the reported
 parameter set lies inside target ± tol. Three guards keep that honest:
@@ -52,7 +57,7 @@ from dataclasses import dataclass
 import numpy as np
 
 #: The surrogate's predicted change of the angle over one step of the line, in tolerances.
-STEP_TOLERANCES = 2.0
+STEP_TOLERANCES = 3.0
 #: The step's length in the unit cube stays within these bounds (a flat or noisy surrogate
 #: gradient must not throw the levels across the box).
 STEP_BOUNDS = (0.01, 0.12)
@@ -60,7 +65,7 @@ STEP_BOUNDS = (0.01, 0.12)
 #: of the tolerance.
 CURVATURE_SHARE = 0.1
 #: The design may move to the line's crossing this many times before the verification gives up.
-MAX_MOVES = 2
+MAX_MOVES = 4
 #: Lack of fit against pure error rejects a confirmation below this p value.
 LACK_OF_FIT_P = 0.05
 #: Below this many residual dof, the pooled scatter guards the sd.
@@ -138,6 +143,14 @@ class LineFit:
     crossing: float
     predicted_runs: float  # at the present crossing (noisy while the line is)
     floor_runs: float  # at the design's centre: no design of this kind needs fewer
+    s_bar: float
+    sss: float
+    tq: float
+
+    def at(self, s: float) -> tuple[float, float]:
+        """The line's mean at ``s`` and the half-width of its interval there."""
+        lever = 1 / self.n + ((s - self.s_bar) ** 2 / self.sss if self.sss > 0 else 0.0)
+        return self.intercept + self.slope * s, self.tq * self.sd * math.sqrt(lever)
 
 
 def fit_line(s: np.ndarray, y: np.ndarray, target: float, tol: float, confidence: float,
@@ -180,7 +193,7 @@ def fit_line(s: np.ndarray, y: np.ndarray, target: float, tol: float, confidence
     slope_se = sd / math.sqrt(sss) if sss > 0 else math.inf
     return LineFit(n, int(values.size), y_bar - slope * s_bar, slope, slope_se, s_star, float(mean),
                    (float(mean - half), float(mean + half)), sd, dof, lof_f, lof_p, float(crossing),
-                   float(predicted), float(floor))
+                   float(predicted), float(floor), s_bar, sss, tq)
 
 
 @dataclass(frozen=True)
@@ -234,21 +247,29 @@ def verify_along_line(run_levels: Callable[[list[tuple[float, int]]], list[tuple
             note(f"verification along the line: {fit.n} runs, sd {fit.sd:.2f}°, slope "
                  f"{fit.slope:.2f}°/step, crossing at s = {fit.crossing:+.2f}: the interval needs "
                  f"≈ {_runs(fit.floor_runs)} runs in all (N*; {_runs(fit.predicted_runs)} if the "
-                 f"crossing stays there), {budget} left")
+                 f"crossing stays there), {budget} left"
+                 + (f"; at the campaign's pooled sd {guard_sd:.2f}° ({guard_dof} dof): "
+                    f"≈ {_runs(fit.floor_runs * (guard_sd / fit.sd) ** 2)}"
+                    if math.isfinite(guard_sd) and guard_sd != fit.sd else ""))
         lo, hi = fit.ci
         reached = target - tol <= lo and hi <= target + tol
         if reached:
             outcome = "lack_of_fit" if fit.lack_of_fit_p < LACK_OF_FIT_P else "confirmed"
             break
-        # the crossing lies beyond the sampled levels, and the slope says so with confidence:
-        # move the design there, keeping the runs made (they are on the same line)
-        if not s_all.min() - 0.5 <= fit.crossing <= s_all.max() + 0.5 \
-                and abs(fit.slope) > 2 * fit.slope_se:
-            if moves >= MAX_MOVES or not line.s_min <= fit.crossing <= line.s_max:
-                outcome = "rejected"
-                break
+        # the design's centre is off target with confidence and the crossing more than half a
+        # step away: move the levels towards it (at most two steps at a time), keeping the runs
+        # made (they are on the same line); the lever (s* − s̄)² then shrinks as runs accrue
+        centre_mean, centre_half = fit.at(centre)
+        off = abs(fit.crossing - centre) > 0.5 and abs(centre_mean - target) > centre_half \
+            and abs(fit.slope) > 2 * fit.slope_se
+        beyond = not s_all.min() - 0.5 <= fit.crossing <= s_all.max() + 0.5
+        if off and (not line.s_min <= fit.crossing <= line.s_max or (moves >= MAX_MOVES and beyond)):
+            outcome = "rejected"  # the target is not on this line inside the box, or not near
+            break
+        if off and moves < MAX_MOVES:
             moves += 1
-            centre = float(np.clip(fit.crossing, line.s_min + 1, line.s_max - 1))
+            centre = float(np.clip(np.clip(fit.crossing, centre - 2, centre + 2),
+                                   line.s_min + 1, line.s_max - 1))
             note(f"verification moves along the line to s = {centre:+.2f} (crossing "
                  f"{fit.crossing:+.2f}, slope {fit.slope:.2f} ± {fit.slope_se:.2f}°/step)")
             continue

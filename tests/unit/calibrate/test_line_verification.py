@@ -100,18 +100,19 @@ def test_a_biased_candidate_costs_about_what_an_on_target_point_does():
 
 
 def test_a_candidate_off_by_steps_moves_along_the_line_and_keeps_its_runs():
-    covered = 0
+    covered = confirmed = 0
     for seed in range(20):
         run_levels, theta = simulate(bias=-5.0, slope=1.9, sd=2.0, seed=seed)  # crossing at s ≈ +2.6
         notes = []
         record = verify_along_line(run_levels, LINE, settings(2.0), budget=2000, note=notes.append)
-        assert record["outcome"] == "confirmed" and record["moves"] >= 1
+        assert record["moves"] >= 1 and record["outcome"] in ("confirmed", "lack_of_fit")
+        confirmed += record["outcome"] == "confirmed"  # lack of fit: the test's 5 % false alarms
         lo, hi = record["ci_deg"]
         covered += lo <= theta(record["s_star"]) <= hi
         assert {level["s"] for level in record["levels"]} >= {-1.0, 0.0, 1.0}  # the first levels stay
         assert any("moves along the line" in n for n in notes)
         assert "N*" in notes[0] and record["predicted_runs"] > 0
-    assert covered >= 17  # nominal 19 of 20
+    assert covered >= 17 and confirmed >= 17  # nominal 19 of 20
 
 
 def test_a_curved_response_is_rejected_for_lack_of_fit():
