@@ -70,6 +70,15 @@ MAX_MOVES = 4
 LACK_OF_FIT_P = 0.05
 #: Below this many residual dof, the pooled scatter guards the sd.
 GUARD_DOF = 60
+#: A move needs a slope this many standard errors from zero, and goes at most this many spans.
+MOVE_SLOPE_SE = 2.0
+MOVE_SPANS = 1.0
+#: After a bend, the line is fitted to the runs within this many spans of the design's centre.
+WINDOW = 1.5
+#: A lack of fit this strong before any decision halves the span (at most MAX_SHRINKS times);
+#: strict, as it is tested at every look.
+BEND_P = 0.001
+MAX_SHRINKS = 2
 #: Runs of the first look, after which the runs needed are predicted.
 FIRST_LOOK = 30
 
@@ -222,14 +231,15 @@ def verify_along_line(run_levels: Callable[[list[tuple[float, int]]], list[tuple
     # centred on the candidate unless the box cuts the line shorter than a step on one side
     centre = float(np.clip(0.0, line.s_min + 1, line.s_max - 1)) if line.s_max - line.s_min >= 2 \
         else (line.s_min + line.s_max) / 2
-    moves = 0
+    span, moves, shrinks = 1.0, 0, 0
     s_all, y_all = np.empty(0), np.empty(0)
     spent, outcome, fit, predicted_first, predicted_crossing = 0, "no_budget", None, None, None
     # the first look: half what one point would need at the pooled scatter, at most FIRST_LOOK
     first = FIRST_LOOK if settings.expected_runs is None else min(FIRST_LOOK, settings.expected_runs / 2)
     per_level = max(settings.min_per_level, math.ceil(first / 3))
+    inside = np.empty(0, bool)
     while True:
-        levels = _levels(centre, line)
+        levels = _levels(centre, span, line)
         room = (min(budget, settings.max_runs) - spent) // len(levels)  # the cap is never passed
         if room < settings.min_per_level:
             break
@@ -239,9 +249,13 @@ def verify_along_line(run_levels: Callable[[list[tuple[float, int]]], list[tuple
             angles = angles[np.isfinite(angles)]
             s_all, y_all = np.append(s_all, np.full(angles.size, s)), np.append(y_all, angles)
         spent += sum(k for _, k in ask)
-        if np.unique(s_all).size < 2 or s_all.size < 4:
+        # after a bend was seen the line is local: only the runs within WINDOW spans of the
+        # present centre make it (before, every run does: a move must not throw runs away)
+        inside = np.abs(s_all - centre) <= WINDOW * span + 1e-9 if shrinks else np.ones(s_all.size, bool)
+        s_fit, y_fit = s_all[inside], y_all[inside]
+        if np.unique(s_fit).size < 2 or s_fit.size < 4:
             continue
-        fit = fit_line(s_all, y_all, target, tol, settings.confidence, guard_sd, guard_dof)
+        fit = fit_line(s_fit, y_fit, target, tol, settings.confidence, guard_sd, guard_dof)
         if predicted_first is None:
             predicted_first, predicted_crossing = fit.floor_runs, fit.predicted_runs
             note(f"verification along the line: {fit.n} runs, sd {fit.sd:.2f}°, slope "
@@ -252,24 +266,34 @@ def verify_along_line(run_levels: Callable[[list[tuple[float, int]]], list[tuple
                     f"≈ {_runs(fit.floor_runs * (guard_sd / fit.sd) ** 2)}"
                     if math.isfinite(guard_sd) and guard_sd != fit.sd else ""))
         lo, hi = fit.ci
-        reached = target - tol <= lo and hi <= target + tol
-        if reached:
+        if target - tol <= lo and hi <= target + tol:
             outcome = "lack_of_fit" if fit.lack_of_fit_p < LACK_OF_FIT_P else "confirmed"
             break
+        # a bend the pure error shows strongly before any decision (a cliff, a change of
+        # regime): halve the span around the crossing, so the line is fitted where it is straight
+        if fit.lack_of_fit_p < BEND_P and shrinks < MAX_SHRINKS:
+            shrinks += 1
+            span /= 2
+            centre = float(np.clip(np.clip(fit.crossing, centre - span, centre + span),
+                                   line.s_min + span, line.s_max - span))
+            note(f"verification: lack of fit p = {fit.lack_of_fit_p:.2g} on the line, its span "
+                 f"halved to {span:g} step around s = {centre:+.2f}")
+            continue
         # the design's centre is off target with confidence and the crossing more than half a
-        # step away: move the levels towards it (at most two steps at a time), keeping the runs
-        # made (they are on the same line); the lever (s* − s̄)² then shrinks as runs accrue
+        # span away: move the levels towards it (one span at a time), keeping the runs made
+        # (they are on the same line); the lever (s* − s̄)² then shrinks as runs accrue
         centre_mean, centre_half = fit.at(centre)
-        off = abs(fit.crossing - centre) > 0.5 and abs(centre_mean - target) > centre_half \
-            and abs(fit.slope) > 2 * fit.slope_se
-        beyond = not s_all.min() - 0.5 <= fit.crossing <= s_all.max() + 0.5
+        off = abs(fit.crossing - centre) > 0.5 * span and abs(centre_mean - target) > centre_half \
+            and abs(fit.slope) > MOVE_SLOPE_SE * fit.slope_se
+        beyond = not s_fit.min() - 0.5 * span <= fit.crossing <= s_fit.max() + 0.5 * span
         if off and (not line.s_min <= fit.crossing <= line.s_max or (moves >= MAX_MOVES and beyond)):
             outcome = "rejected"  # the target is not on this line inside the box, or not near
             break
         if off and moves < MAX_MOVES:
             moves += 1
-            centre = float(np.clip(np.clip(fit.crossing, centre - 2, centre + 2),
-                                   line.s_min + 1, line.s_max - 1))
+            centre = float(np.clip(np.clip(fit.crossing, centre - MOVE_SPANS * span,
+                                           centre + MOVE_SPANS * span),
+                                   line.s_min + span, line.s_max - span))
             note(f"verification moves along the line to s = {centre:+.2f} (crossing "
                  f"{fit.crossing:+.2f}, slope {fit.slope:.2f} ± {fit.slope_se:.2f}°/step)")
             continue
@@ -278,9 +302,9 @@ def verify_along_line(run_levels: Callable[[list[tuple[float, int]]], list[tuple
             outcome = "futile"
             break
         per_level = max(settings.min_per_level,
-                        math.ceil(min(settings.chunk, (fit.predicted_runs - spent) / 2) / 3))
-    record = {"method": "local line", "outcome": outcome, "n": int(s_all.size), "runs": spent,
-              "moves": moves, "predicted_runs": predicted_first,
+                        math.ceil(min(settings.chunk, (fit.predicted_runs - fit.n) / 2) / 3))
+    record = {"method": "local line", "outcome": outcome, "n": int(inside.sum()), "runs": spent,
+              "moves": moves, "span_steps": span, "shrinks": shrinks, "predicted_runs": predicted_first,
               "predicted_runs_at_crossing": predicted_crossing,
               "line": {"centre": line.centre.tolist(), "step": line.step.tolist(),
                        "predicted_slope_deg": line.slope_deg}}
@@ -288,19 +312,20 @@ def verify_along_line(run_levels: Callable[[list[tuple[float, int]]], list[tuple
         return {**record, "s_star": 0.0, "mean": math.nan, "ci_deg": [math.nan, math.nan],
                 "sd": math.nan, "levels": []}
     values = np.unique(s_all)
-    bend = _bend(s_all, y_all)
-    return {**record, "bend_deg": bend, "s_star": fit.s_star, "mean": fit.mean, "ci_deg": list(fit.ci), "sd": fit.sd,
+    return {**record, "bend_deg": _bend(s_all[inside], y_all[inside]), "s_star": fit.s_star,
+            "mean": fit.mean, "ci_deg": list(fit.ci), "sd": fit.sd,
             "dof": fit.dof, "slope_deg_per_step": fit.slope, "slope_se": fit.slope_se,
             "crossing": fit.crossing, "floor_runs_final": fit.floor_runs,
             "lack_of_fit": {"F": fit.lack_of_fit_f, "p": fit.lack_of_fit_p,
                             "dof": [int(fit.levels - 2), int(fit.n - fit.levels)]},
             "levels": [{"s": float(v), "n": int(np.sum(s_all == v)),
-                        "mean": float(np.mean(y_all[s_all == v]))} for v in values]}
+                        "mean": float(np.mean(y_all[s_all == v])),
+                        "in_line": bool(inside[s_all == v].all())} for v in values]}
 
 
-def _levels(centre: float, line: Line) -> list[float]:
-    """c − 1, c, c + 1, squeezed into the box if the line is shorter than two steps there."""
-    lo, hi = max(line.s_min, centre - 1), min(line.s_max, centre + 1)
+def _levels(centre: float, span: float, line: Line) -> list[float]:
+    """c − span, c, c + span, squeezed into the box if the line is shorter there."""
+    lo, hi = max(line.s_min, centre - span), min(line.s_max, centre + span)
     return sorted({round(lo, 6), round((lo + hi) / 2, 6), round(hi, 6)})
 
 

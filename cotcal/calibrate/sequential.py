@@ -154,7 +154,9 @@ def run_sequential(out: Path, evaluate: Evaluator, settings: SequentialSettings,
             settings.max_runs - len(runs), guard_sd=guard_sd, guard_dof=guard_dof,
             note=getattr(evaluate, "note", lambda text: None))
         params = unit_to_natural(line.at(record["s_star"]), settings.bounds)[0]
+        at_solution, at_solution_sd = model.predict(line.at(record["s_star"])[None, :])
         record.update({"params": params, "predicted": predicted[0], "predicted_sd": predicted[1],
+                       "predicted_at_solution": [float(at_solution[0]), float(at_solution_sd[0])],
                        "confidence": settings.confidence,
                        "rel_error_pct": abs(record["mean"] - target) / target * 100,
                        "runs_so_far": len(runs)})
@@ -236,8 +238,9 @@ def run_sequential(out: Path, evaluate: Evaluator, settings: SequentialSettings,
                 pick = int(np.flatnonzero(pool)[np.argmin(sd[pool])])
                 record = verify(model, candidates[pick], (float(mean[pick]), float(sd[pick])), ceiling,
                                 needed)
-                solution = {"params": record["params"], "predicted": float(mean[pick]),
-                            "predicted_sd": float(sd[pick])}
+                # the surrogate's word at the line's answer, not at the candidate it started from
+                solution = {"params": record["params"], "predicted": record["predicted_at_solution"][0],
+                            "predicted_sd": record["predicted_at_solution"][1]}
                 if record["outcome"] == "confirmed":
                     status = "verified"
                     break
