@@ -57,7 +57,7 @@ from dataclasses import dataclass
 import numpy as np
 
 #: The surrogate's predicted change of the angle over one step of the line, in tolerances.
-STEP_TOLERANCES = 3.0
+STEP_TOLERANCES = 4.0
 #: The step's length in the unit cube stays within these bounds (a flat or noisy surrogate
 #: gradient must not throw the levels across the box).
 STEP_BOUNDS = (0.01, 0.12)

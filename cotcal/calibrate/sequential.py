@@ -325,7 +325,7 @@ def run_sequential_repose(case, out: Path, runner_settings, *, executor, progres
     resumable point store in ``out/runs``.
     """
     from cotcal.calibrate.evaluator import LiggghtsEvaluator
-    from cotcal.calibrate.sequential_plan import start_design
+    from cotcal.calibrate.sequential_plan import exploration_runs, start_design
     from cotcal.vtests import repose
 
     test = repose.test_config(case)
@@ -337,7 +337,8 @@ def run_sequential_repose(case, out: Path, runner_settings, *, executor, progres
     workers = max(1, getattr(executor, "workers", 1))
     settings = SequentialSettings(
         target=test.target_angle_deg, bounds=bounds, tolerance_pct=tolerance_pct,
-        n_initial=n_initial or start_design(n_searched, max_runs, replicates),
+        n_initial=(n_initial := n_initial or start_design(n_searched, max_runs, replicates)),
+        explore_runs=exploration_runs(max_runs, n_initial * replicates),
         replicates=replicates, batch_size=2,
         # verification chunks: half what a confirmation needs at the measured scatter, at least
         # one run per worker twice over, at most 10 per worker (hundreds are needed at ~15° sd)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
 
 from cotcal.calibrate.evaluator import FACTORS
@@ -20,6 +21,14 @@ def start_design(n_searched: int, max_runs: int, replicates: int) -> int:
     """Points of the space-filling start: 2k over the k searched factors, at least 4, never more
     than half the budget."""
     return max(min(4, max_runs // replicates), min(2 * n_searched, max_runs // (2 * replicates)))
+
+
+def exploration_runs(max_runs: int, start_runs: int) -> int:
+    """Runs after which the verification starts even if the surrogate is unsure: a sixth of the
+    budget (at least the start). The line verification corrects a candidate's bias itself, so
+    the runs are worth more there: on cotton (N* ≈ 900–1060 at the local σ of 14.5–15.8°) a
+    quarter of 2000 left too little for the line's lever and moves."""
+    return max(max_runs // 6, start_runs)
 
 
 def measured_noise_sd(out: Path) -> float | None:
@@ -48,6 +57,7 @@ def stage_run_counts(case, *, noise_sd: float | None = None, max_runs: int | Non
     settings = SequentialSettings(target=test.target_angle_deg, bounds=bounds, tolerance_pct=tolerance_pct,
                                   n_initial=start_design(n_searched, budget, replicates),
                                   replicates=replicates, confidence=test.confidence, max_runs=budget)
+    settings = replace(settings, explore_runs=exploration_runs(budget, settings.n_initial * replicates))
     initial = settings.n_initial * replicates
     explore = max(0, min(settings.exploration_budget, budget) - initial)
     source = "--noise-sd"

@@ -21,8 +21,8 @@ def test_the_plan_prices_the_verification_at_n_star():
     assert result.exit_code == 0, result.output
     plan = json.loads(result.stdout)
     runs = {row["setup"]: row["runs"] for row in plan["setups"]}
-    # 8 start points (2 × 4 searched factors) × 8 replicates; exploration up to a quarter of 2000
-    assert runs["initial"] == 64 and runs["initial"] + runs["explore (at most)"] == 500
+    # 8 start points (2 × 4 searched factors) × 8 replicates; exploration up to a sixth of 2000
+    assert runs["initial"] == 64 and runs["initial"] + runs["explore (at most)"] == 333
     # N* = smallest n with t·14.5/sqrt(n) <= 0.02·47.46: ~(1.96·14.5/0.949)² ≈ 897
     tol = 0.02 * 47.46
     assert plan["verification"]["runs_to_confirm_n_star"] == runs["verify (N*)"]
