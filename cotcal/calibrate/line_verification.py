@@ -17,14 +17,22 @@ verification, and the reported solution is x(s*), where s* is the line's crossin
 clipped to the sampled range. Its mean is estimated by the line at s*, with the regression's
 standard error ``σ̂·sqrt(1/N + (s* − s̄)²/S_ss)`` and Student's t with the residual dof N − 2. With
 s* within a few tenths of the design centre this is within ~10 % of σ²/N, so the confirmation
-costs about (z·σ/tol)² runs (N*) whatever the candidate's bias. When the design's centre is off target
-with confidence and the crossing lies more than half a step away (the candidate was off by more
-than the step is worth), the levels move along the line towards it (at most two steps at a time,
-:data:`MAX_MOVES` times) and every run already made is kept: they stay on the line, and as the
-new runs accrue s̄ approaches s*, so the lever term shrinks back towards σ²/N. (Cotton, seed 0,
-before the moves: a candidate 2.6° off, its crossing a step away, the lever 2.5×, 1488 runs short
-of a decision.) Choosing levels from earlier runs keeps least squares valid: the design is
-predictable from the past (Lai & Wei 1982).
+costs about (z·σ/tol)² runs (N*) whatever the candidate's bias. When the design's centre is off
+target with confidence (the line's interval there excludes the target), the slope is 2 standard
+errors from zero and the crossing lies more than half a span away, the levels move along the line
+towards it, one span at a time, at most :data:`MAX_MOVES` times; every run already made is kept
+(they stay on the line) and as new runs accrue s̄ approaches s*, so the lever term shrinks back
+towards σ²/N. Choosing levels from earlier runs keeps least squares valid: the design is
+predictable from the past (Lai & Wei 1982). (Cotton, seed 0, with the levels fixed: a candidate
+2.6° off, its crossing a step away, the lever 2.5×, 1488 runs without a decision; seed 1, with
+moves of two steps on a 2-σ slope: a jump onto a cliff, 34° against 48° a quarter step away.)
+
+A bend the pure error shows strongly before any decision (lack of fit p < :data:`BEND_P`, strict
+because it is tested at every look) halves the span around the crossing, at most
+:data:`MAX_SHRINKS` times, and from then on the line is fitted to the runs within :data:`WINDOW`
+spans of the centre only (a local line with a fixed window; the runs outside stay data for the
+surrogate). The surrogate's own bend sizes the first step: the fit at the centre of three equal
+levels is off by 2/3 of the curvature per step, kept below :data:`CURVATURE_SHARE` of the tolerance.
 
 What "confirmed" means is unchanged: the ``confidence`` interval of the mean at the reported
 parameter set lies inside target ± tol. Three guards keep that honest:
@@ -43,9 +51,17 @@ parameter set lies inside target ± tol. Three guards keep that honest:
   whose coverage tends to the nominal level. tests/unit/calibrate/test_line_verification.py
   measures the coverage of the interval at the reported point by simulation.
 
-The runs needed are predicted after the first chunk (at most :data:`FIRST_LOOK` runs) from σ̂ and
-s*, printed, and recorded (``predicted_runs``); a verification whose prediction exceeds its cap
-or what the budget leaves stops as ``futile``.
+The runs needed are predicted after the first chunk (at most :data:`FIRST_LOOK` runs) from σ̂,
+printed, and recorded (``predicted_runs``: N* at the design's centre; ``predicted_runs_at_crossing``
+with the lever of the present crossing); a verification whose N* exceeds its cap or what the
+budget leaves (judged after two looks) stops as ``futile``.
+
+Measured by simulation (this module on a straight response with scatter, candidates up to ±tol/2
+off, 1000 / 300 verifications): coverage of the interval at the reported point 0.96–0.98 at
+σ = 4° and 14.5°; confirmed 94–95 % (the rest: lack-of-fit false alarms at its 5 % level); runs
+1.1 N* on average (970 at σ = 14.5°, N* = 895). Near a cliff the straight line is the weak point:
+a response flat at 48° above a drop to 34° just past the target's crossing gave 4 false
+confirmations in 100 verifications (4 %, the stated 5 % error rate held, but only just).
 """
 
 from __future__ import annotations

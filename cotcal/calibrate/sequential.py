@@ -415,9 +415,12 @@ def print_summary(summary: dict, echo) -> None:
              f"target {summary['target_deg']}° ± {summary['tolerance_pct']} %)")
         if ver.get("method") == "local line" and ver.get("levels"):
             lof = ver.get("lack_of_fit") or {}
-            echo(f"    a line over {len(ver['levels'])} levels ({ver['moves']} moves), answer at "
-                 f"s = {ver['s_star']:+.2f} steps; N* predicted after the first look: "
-                 f"{_count(ver.get('predicted_runs'))}; lack of fit p = {_count(lof.get('p'), '.3g')}")
+            means = [level["mean"] for level in ver["levels"]]
+            echo(f"    a line over {len(ver['levels'])} levels (means {min(means):.2f}–{max(means):.2f}°, "
+                 f"{ver['moves']} moves), answer where it crosses the target, s = {ver['s_star']:+.2f} "
+                 f"steps (the mean there is the line's, the interval the regression's); N* predicted "
+                 f"after the first look: {_count(ver.get('predicted_runs'))}; lack of fit p = "
+                 f"{_count(lof.get('p'), '.3g')}")
     fam = summary["family"]
     echo(f"  parameter sets predicted within ±{summary['tolerance_pct']} %: {fam['n_consistent']} of "
          f"{fam['n_candidates']} candidates")
