@@ -332,6 +332,7 @@ def verify_along_line(run_levels: Callable[[list[tuple[float, int]]], list[tuple
             "mean": fit.mean, "ci_deg": list(fit.ci), "sd": fit.sd,
             "dof": fit.dof, "slope_deg_per_step": fit.slope, "slope_se": fit.slope_se,
             "crossing": fit.crossing, "floor_runs_final": fit.floor_runs,
+            "predicted_runs_final": fit.predicted_runs,
             "lack_of_fit": {"F": fit.lack_of_fit_f, "p": fit.lack_of_fit_p,
                             "dof": [int(fit.levels - 2), int(fit.n - fit.levels)]},
             "levels": [{"s": float(v), "n": int(np.sum(s_all == v)),

@@ -246,11 +246,12 @@ def run_sequential(out: Path, evaluate: Evaluator, settings: SequentialSettings,
                     break
                 if record["outcome"] == "no_budget":  # not one verification chunk left
                     break
-                if record["outcome"] == "inconclusive" and math.isfinite(record["mean"]) \
-                        and record["rel_error_pct"] <= settings.tolerance_pct:
-                    status = "verified_mean_only"
+                # a line's mean at its crossing is the target by construction: only its interval
+                # counts, so a verification the budget ends undecided is no result ("budget_exhausted")
+                if record["outcome"] == "inconclusive" \
+                        and settings.max_runs - len(runs) < 3 * max(2, math.ceil(settings.min_verify_chunk / 3)):
                     break
-                continue  # rejected (or out of budget): the runs are data now
+                continue  # rejected, futile, capped: the runs are data now
             if remaining < settings.batch_size * settings.replicates:
                 break
             batch = propose_batch(model, candidates, settings, noise_var)
@@ -285,13 +286,6 @@ def run_sequential(out: Path, evaluate: Evaluator, settings: SequentialSettings,
         noise = evidence.get("noise_sd_deg", math.nan)
         if status == "verified":
             summary["calibrated"] = {f"{pair}.{f}": v for f, v in solution["params"].items()}
-        elif status == "verified_mean_only":
-            summary["calibrated"] = {f"{pair}.{f}": v for f, v in solution["params"].items()}
-            summary["warnings"].append(
-                f"the verification mean {verification['mean']:.2f}° is within ±{settings.tolerance_pct:g} % "
-                f"but its {settings.confidence:.0%} interval {verification['ci_deg'][0]:.2f}–"
-                f"{verification['ci_deg'][1]:.2f}° is not inside the band after {verification['n']} runs "
-                "(the cap): provisional")
         elif status == "noise_limited":
             summary["message"] = (
                 f"the run-to-run scatter of the angle ({noise:.1f}° sd, pooled over the replicated "
@@ -309,7 +303,8 @@ def run_sequential(out: Path, evaluate: Evaluator, settings: SequentialSettings,
                 + ", ".join(f"{f} {lo:g}–{hi:g}" for f, (lo, hi) in settings.bounds.items()) + ")")
         elif status == "budget_exhausted":
             summary["message"] = (f"--max-runs {settings.max_runs} spent before a verification confirmed "
-                                  "the target; rerun with a larger budget to continue (finished runs are reused)")
+                                  "the target" + _undecided_note(verification, tol) + "; rerun with a larger "
+                                  "budget (finished runs are reused)")
         write_outputs(out, runs, summary)
     return summary
 
@@ -363,9 +358,9 @@ def add_case_outputs(case, out: Path, summary: dict) -> dict:
 
     ver = summary.get("verification") or {}
     ev = summary.get("evidence") or {}
-    calibrated = summary["status"] in ("verified", "verified_mean_only")
+    calibrated = summary["status"] == "verified"
     params = (summary.get("solution") or {}).get("params")
-    status = {"verified": "calibrated", "verified_mean_only": "calibrated_provisional"}.get(
+    status = {"verified": "calibrated"}.get(
         summary["status"], f"not_calibrated ({summary['status']})")
     verification = {"mean_deg": ver.get("mean"), "sd_deg": ver.get("sd"), "ci_deg": ver.get("ci_deg"),
                     "confidence": ver.get("confidence"), "n_ok": ver.get("n"),
@@ -437,3 +432,16 @@ def print_summary(summary: dict, echo) -> None:
 
 def _count(value, spec: str = ".0f") -> str:
     return format(value, spec) if isinstance(value, int | float) and math.isfinite(value) else "–"
+
+
+def _undecided_note(verification: dict | None, tol: float) -> str:
+    """': the last line's interval …, it needs ≈ N runs in all' for a verification left undecided."""
+    if not verification or verification.get("outcome") != "inconclusive" \
+            or not math.isfinite(verification.get("mean", math.nan)):
+        return ""
+    lo, hi = verification["ci_deg"]
+    need = verification.get("predicted_runs_final", math.nan)
+    return (f": the last verification's {verification['confidence']:.0%} interval was {lo:.2f}–{hi:.2f}° "
+            f"after {verification['n']} runs (sd {verification['sd']:.1f}°), wider than ±{tol:.2f}°; at that "
+            f"sd and its crossing {verification['s_star']:+.2f} steps from the line's start it needs "
+            f"≈ {_count(need)} runs in all")

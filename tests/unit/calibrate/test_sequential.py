@@ -110,19 +110,27 @@ def test_one_replicate_per_point_is_refused(tmp_path):
         run_sequential(tmp_path, evaluate, SequentialSettings(target=35.0, bounds=BOUNDS, replicates=1))
 
 
-def test_a_verification_capped_before_its_interval_decides_is_only_provisional(tmp_path):
-    # 20 runs at 3° scatter give a ±1.4° interval, wider than the ±0.7° band: the mean may land
-    # inside, but the campaign must not call that confirmed
+def test_a_verification_capped_before_its_interval_decides_is_never_a_result(tmp_path):
+    # 20 runs at 3° scatter give a ±1.4° interval, wider than the ±0.7° band; the line's mean at its
+    # crossing is the target by construction, so only the interval may count: no status, no values
     evaluate, _ = make_evaluator(scale=1.0, noise=3.0, seed=1)
     settings = SequentialSettings(target=35.0, bounds=BOUNDS, n_initial=6, replicates=3, verify_chunk=10,
                                   max_verify=20, max_runs=300, seed=1)
     summary = run_sequential(tmp_path, evaluate, settings)
-    assert summary["status"] == "verified_mean_only"
-    ver = summary["verification"]
-    assert ver["outcome"] == "inconclusive" and 18 <= ver["runs"] <= 20 and ver["rel_error_pct"] <= 2.0
-    lo, hi = ver["ci_deg"]
-    assert lo < 35 * 0.98 or hi > 35 * 1.02
-    assert "provisional" in summary["warnings"][0] and summary["calibrated"]
+    assert summary["status"] in ("budget_exhausted", "noise_limited") and "calibrated" not in summary
+    for ver in summary["verifications"]:
+        lo, hi = ver["ci_deg"]
+        assert ver["runs"] <= 20 and (lo < 35 * 0.98 or hi > 35 * 1.02 or ver["outcome"] == "lack_of_fit")
+
+
+def test_an_undecided_line_at_the_end_of_the_budget_says_what_it_would_need(tmp_path):
+    evaluate, _ = make_evaluator(scale=1.0, noise=3.0, seed=1)
+    settings = SequentialSettings(target=35.0, bounds=BOUNDS, n_initial=6, replicates=3, verify_chunk=10,
+                                  max_runs=60, explore_runs=18, seed=1)
+    summary = run_sequential(tmp_path, evaluate, settings)
+    assert summary["status"] == "budget_exhausted" and "calibrated" not in summary
+    assert summary["verification"]["outcome"] == "inconclusive"
+    assert "runs in all" in summary["message"] and "interval was" in summary["message"]
 
 
 def test_a_budget_too_small_for_one_verification_chunk_ends_instead_of_looping(tmp_path):
