@@ -12,15 +12,15 @@ answer is, and the replicate scatter (sd ~15° for the 12-sphere heap) is modell
    lower confidence bound on the distance to the target, ``|μ(x) − T| − κ σ(x)``, with "kriging
    believer" fantasies so a batch does not collapse on one point; batches run in parallel;
 3. when the surrogate puts a point within half the tolerance of the target and is sure of it to
-   within the tolerance (or the exploration budget is spent), a *sequential verification* runs
-   there in chunks of ``verify_chunk`` fresh seeds and stops as soon as the confidence interval of
-   the mean lies inside target ± tolerance (confirmed) or outside target ± tolerance/2 (rejected:
-   confirming a point that far off would cost 4× the runs), or as soon as either decision would
-   take more than ``max_verify`` runs, or more than the budget left where an on-target point
-   would need under half as many (futile); the runs of a rejected or
-   futile verification join the data as one precise point and the loop goes on. A chunk is half
-   the runs a confirmation needs at the measured scatter (``min_verify_chunk`` …
-   ``verify_chunk``); the interval's sd is the larger of the runs' own and the pooled scatter;
+   within the tolerance (or the exploration budget is spent), a *verification along a line*
+   (:mod:`cotcal.calibrate.line_verification`): replicated runs at three levels on the line
+   through that point along the surrogate's gradient, a straight-line fit, the reported solution
+   where the line crosses the target, confirmed when the regression's t interval there lies inside
+   target ± tolerance and the line shows no lack of fit against pure error. Its cost is about
+   N* = (t·σ/tol)² runs whatever the candidate's bias (one point a few tenths off would need
+   several N*); it predicts N* after its first look (≤ 30 runs) and moves along the line when the
+   crossing lies beyond its levels. The runs of a verification that does not confirm join the
+   data as precise points (one per level) and the loop goes on;
 4. if even the optimistic bound max μ + 2σ over the box stays below the target (or min μ − 2σ
    above it), the point where the surrogate sees the best chance is measured (one probe per
    searched factor at most), and if the bound still stays short the target is declared
@@ -45,6 +45,7 @@ import numpy as np
 
 from cotcal.calibrate.evaluator import FACTORS, RESPONSE, Evaluator
 from cotcal.calibrate.family import credible_family, emulator_text, range_text
+from cotcal.calibrate.line_verification import LineVerificationSettings, line_through, verify_along_line
 from cotcal.calibrate.sequential_output import edge_note, mean_wall, write_outputs
 from cotcal.calibrate.surrogate import (
     K_INDEX,
@@ -57,7 +58,7 @@ from cotcal.calibrate.surrogate import (
     propose_batch,
     unit_to_natural,
 )
-from cotcal.calibrate.verification import guarded_interval, replicates_needed, runs_to_decide
+from cotcal.calibrate.verification import replicates_needed
 from cotcal.errors import StatsError
 from cotcal.progress import LoopProgress
 from cotcal.workspace import CampaignLock, write_json_atomic
@@ -121,67 +122,46 @@ def run_sequential(out: Path, evaluate: Evaluator, settings: SequentialSettings,
         runs.extend(done)
         return done
 
-    def pooled_interval(angles: np.ndarray) -> tuple[float, float, float]:
-        """The verification's interval with its sd guarded by the scatter pooled over every
-        replicated point so far (:func:`guarded_interval`)."""
+    def pooled_scatter() -> tuple[float, int]:
+        """The within-point sd pooled over every replicated point so far, and its dof."""
         data = group_points(runs, settings.bounds)
         dof = int(np.maximum(data.n - 1, 0).sum())
-        pooled = math.sqrt(data.pooled_var) if dof else math.nan
-        mean, lo, hi, _ = guarded_interval(angles, pooled, dof, settings.confidence)
-        return mean, lo, hi
+        return (math.sqrt(data.pooled_var) if dof else math.nan), dof
 
-    def verify(params: dict, predicted: tuple[float, float], needed: int | None) -> dict:
-        """Chunks of fresh seeds until the interval is inside or outside target ± tol.
-
-        A chunk is half the runs a confirmation needs at the measured scatter, between
-        ``min_verify_chunk`` and ``verify_chunk``: a quiet heap decides in a few runs, so a fixed
-        chunk of 20 would waste most of a 40-run budget."""
+    def verify(model: Surrogate, x0: np.ndarray, predicted: tuple[float, float], ceiling: float,
+               needed: int | None) -> dict:
+        """The local-regression verification along the surrogate's gradient through ``x0``
+        (:mod:`cotcal.calibrate.line_verification`); its levels are design points of their own,
+        so a verification that does not confirm leaves precise points for the surrogate."""
         label = f"verify-{len(verifications)}"
-        chunk = int(np.clip(math.ceil((needed or settings.verify_chunk) / 2),
-                            settings.min_verify_chunk, settings.verify_chunk))
-        angles = np.empty(0)
-        outcome = "no_budget"
-        while len(runs) + chunk <= settings.max_runs:
-            outcome = "inconclusive"
-            rows = [{**params, "stage": "verify", "point": label, "replicate": take_seed()}
-                    for _ in range(chunk)]
+        line = line_through(model, x0, active, tol, K_INDEX, ceiling)
+
+        def run_levels(levels: list[tuple[float, int]]) -> list[tuple[float, np.ndarray]]:
+            rows = []
+            for s, copies in levels:
+                params = unit_to_natural(line.at(s), settings.bounds)[0]
+                rows += [{**params, "stage": "verify", "point": f"{label}@{s:+.4f}",
+                          "replicate": take_seed()} for _ in range(copies)]
             runs.extend(done := evaluate("verify", rows))
-            new = [d.get(RESPONSE, np.nan) for d in done if d.get("status") == "ok"]
-            angles = np.append(angles, np.asarray(new, float))
-            angles = angles[np.isfinite(angles)]
-            if angles.size < 2:
-                continue
-            mean, lo, hi = pooled_interval(angles)
-            if target - tol <= lo and hi <= target + tol:
-                outcome = "confirmed"
-                break
-            # off by more than half the tolerance, with confidence: confirming it here would cost
-            # 4× the runs of an on-target point; its runs are worth more as data for the surrogate
-            if hi < target - tol / 2 or lo > target + tol / 2:
-                outcome = "rejected"
-                break
-            if angles.size >= settings.max_verify:
-                break
-            # futile: a mean this far from both decisions needs more runs than the cap allows to
-            # reach either (e.g. 0.7° off with a ±0.95° band: ~8000 runs), or more than the
-            # budget left while a point on the target would need less than half as many; stop
-            # and let the surrogate use this precise point to pick a better one
-            if angles.size >= 2 * chunk:
-                to_decide = runs_to_decide(angles, target, tol, settings.confidence)
-                on_target = replicates_needed(float(np.std(angles, ddof=1)), tol,
-                                              settings.confidence) or math.inf
-                left = angles.size + settings.max_runs - len(runs)
-                if to_decide > settings.max_verify or (to_decide > left
-                                                       and to_decide > 2 * on_target):
-                    outcome = "futile"
-                    break
-        mean, lo, hi = pooled_interval(angles) if angles.size else (math.nan,) * 3
-        record = {"params": params, "predicted": predicted[0], "predicted_sd": predicted[1],
-                  "n": int(angles.size), "mean": mean, "ci_deg": [lo, hi],
-                  "confidence": settings.confidence,
-                  "sd": float(np.std(angles, ddof=1)) if angles.size > 1 else math.nan,
-                  "rel_error_pct": abs(mean - target) / target * 100 if angles.size else math.nan,
-                  "outcome": outcome, "runs_so_far": len(runs)}
+            return [(s, np.array([d.get(RESPONSE, np.nan) for d in done
+                                  if d.get("status") == "ok" and d["point"] == f"{label}@{s:+.4f}"], float))
+                    for s, _ in levels]
+
+        guard_sd, guard_dof = pooled_scatter()
+        record = verify_along_line(
+            run_levels, line, LineVerificationSettings(
+                target, tol, settings.confidence, chunk=3 * settings.verify_chunk,
+                min_per_level=max(2, math.ceil(settings.min_verify_chunk / 3)),
+                max_runs=settings.max_verify, expected_runs=needed),
+            settings.max_runs - len(runs), guard_sd=guard_sd, guard_dof=guard_dof,
+            note=getattr(evaluate, "note", lambda text: None))
+        params = unit_to_natural(line.at(record["s_star"]), settings.bounds)[0]
+        at_solution, at_solution_sd = model.predict(line.at(record["s_star"])[None, :])
+        record.update({"params": params, "predicted": predicted[0], "predicted_sd": predicted[1],
+                       "predicted_at_solution": [float(at_solution[0]), float(at_solution_sd[0])],
+                       "confidence": settings.confidence,
+                       "rel_error_pct": abs(record["mean"] - target) / target * 100,
+                       "runs_so_far": len(runs)})
         verifications.append(record)
         return record
 
@@ -258,19 +238,22 @@ def run_sequential(out: Path, evaluate: Evaluator, settings: SequentialSettings,
             if sure.any() or (explored and close.any()):
                 pool = sure if sure.any() else close
                 pick = int(np.flatnonzero(pool)[np.argmin(sd[pool])])
-                params = unit_to_natural(candidates[pick], settings.bounds)[0]
-                solution = {"params": params, "predicted": float(mean[pick]), "predicted_sd": float(sd[pick])}
-                record = verify(params, (float(mean[pick]), float(sd[pick])), needed)
+                record = verify(model, candidates[pick], (float(mean[pick]), float(sd[pick])), ceiling,
+                                needed)
+                # the surrogate's word at the line's answer, not at the candidate it started from
+                solution = {"params": record["params"], "predicted": record["predicted_at_solution"][0],
+                            "predicted_sd": record["predicted_at_solution"][1]}
                 if record["outcome"] == "confirmed":
                     status = "verified"
                     break
                 if record["outcome"] == "no_budget":  # not one verification chunk left
                     break
-                if record["outcome"] == "inconclusive" and math.isfinite(record["mean"]) \
-                        and record["rel_error_pct"] <= settings.tolerance_pct:
-                    status = "verified_mean_only"
+                # a line's mean at its crossing is the target by construction: only its interval
+                # counts, so a verification the budget ends undecided is no result ("budget_exhausted")
+                if record["outcome"] == "inconclusive" \
+                        and settings.max_runs - len(runs) < 3 * max(2, math.ceil(settings.min_verify_chunk / 3)):
                     break
-                continue  # rejected (or out of budget): the runs are data now
+                continue  # rejected, futile, capped: the runs are data now
             if remaining < settings.batch_size * settings.replicates:
                 break
             batch = propose_batch(model, candidates, settings, noise_var)
@@ -299,13 +282,6 @@ def run_sequential(out: Path, evaluate: Evaluator, settings: SequentialSettings,
         noise = evidence.get("noise_sd_deg", math.nan)
         if status == "verified":
             summary["calibrated"] = {f"{pair}.{f}": v for f, v in solution["params"].items()}
-        elif status == "verified_mean_only":
-            summary["calibrated"] = {f"{pair}.{f}": v for f, v in solution["params"].items()}
-            summary["warnings"].append(
-                f"the verification mean {verification['mean']:.2f}° is within ±{settings.tolerance_pct:g} % "
-                f"but its {settings.confidence:.0%} interval {verification['ci_deg'][0]:.2f}–"
-                f"{verification['ci_deg'][1]:.2f}° is not inside the band after {verification['n']} runs "
-                "(the cap): provisional")
         elif status == "noise_limited":
             summary["message"] = (
                 f"the run-to-run scatter of the angle ({noise:.1f}° sd, pooled over the replicated "
@@ -323,7 +299,8 @@ def run_sequential(out: Path, evaluate: Evaluator, settings: SequentialSettings,
                 + ", ".join(f"{f} {lo:g}–{hi:g}" for f, (lo, hi) in settings.bounds.items()) + ")")
         elif status == "budget_exhausted":
             summary["message"] = (f"--max-runs {settings.max_runs} spent before a verification confirmed "
-                                  "the target; rerun with a larger budget to continue (finished runs are reused)")
+                                  "the target" + _undecided_note(verification, tol) + "; rerun with a larger "
+                                  "budget (finished runs are reused)")
         write_outputs(out, runs, summary)
     return summary
 
@@ -340,6 +317,7 @@ def run_sequential_repose(case, out: Path, runner_settings, *, executor, progres
     resumable point store in ``out/runs``.
     """
     from cotcal.calibrate.evaluator import LiggghtsEvaluator
+    from cotcal.calibrate.sequential_plan import exploration_runs, start_design
     from cotcal.vtests import repose
 
     test = repose.test_config(case)
@@ -351,9 +329,8 @@ def run_sequential_repose(case, out: Path, runner_settings, *, executor, progres
     workers = max(1, getattr(executor, "workers", 1))
     settings = SequentialSettings(
         target=test.target_angle_deg, bounds=bounds, tolerance_pct=tolerance_pct,
-        # 2k space-filling points over the k searched factors, but never more than half the budget
-        n_initial=n_initial or max(min(4, max_runs // replicates),
-                                   min(2 * n_searched, max_runs // (2 * replicates))),
+        n_initial=(n_initial := n_initial or start_design(n_searched, max_runs, replicates)),
+        explore_runs=exploration_runs(max_runs, n_initial * replicates),
         replicates=replicates, batch_size=2,
         # verification chunks: half what a confirmation needs at the measured scatter, at least
         # one run per worker twice over, at most 10 per worker (hundreds are needed at ~15° sd)
@@ -378,9 +355,9 @@ def add_case_outputs(case, out: Path, summary: dict) -> dict:
 
     ver = summary.get("verification") or {}
     ev = summary.get("evidence") or {}
-    calibrated = summary["status"] in ("verified", "verified_mean_only")
+    calibrated = summary["status"] == "verified"
     params = (summary.get("solution") or {}).get("params")
-    status = {"verified": "calibrated", "verified_mean_only": "calibrated_provisional"}.get(
+    status = {"verified": "calibrated"}.get(
         summary["status"], f"not_calibrated ({summary['status']})")
     verification = {"mean_deg": ver.get("mean"), "sd_deg": ver.get("sd"), "ci_deg": ver.get("ci_deg"),
                     "confidence": ver.get("confidence"), "n_ok": ver.get("n"),
@@ -406,6 +383,7 @@ def add_case_outputs(case, out: Path, summary: dict) -> dict:
             "solution": params,
             "verification mean [°]": ver.get("mean"), "verification CI [°]": ver.get("ci_deg"),
             "verification runs": ver.get("n"), "verification outcome": ver.get("outcome"),
+            "verification: runs predicted after its first look (N*)": ver.get("predicted_runs"),
             "credible range per factor (5–95 %)": {
                 f: range_text(summary["family"], f) for f in summary["family"]["credible_range_5_95"]},
             "emulator check (LOO z RMS, variance scale)": emulator_text(summary["family"]),
@@ -430,6 +408,14 @@ def print_summary(summary: dict, echo) -> None:
         echo(f"  verification ({ver['outcome']}): {ver['mean']:.2f}° over {ver['n']} runs, "
              f"{ver['confidence']:.0%} CI {lo:.2f}–{hi:.2f}° (error {ver['rel_error_pct']:.2f} %, "
              f"target {summary['target_deg']}° ± {summary['tolerance_pct']} %)")
+        if ver.get("method") == "local line" and ver.get("levels"):
+            lof = ver.get("lack_of_fit") or {}
+            means = [level["mean"] for level in ver["levels"]]
+            echo(f"    a line over {len(ver['levels'])} levels (means {min(means):.2f}–{max(means):.2f}°, "
+                 f"{ver['moves']} moves), answer where it crosses the target, s = {ver['s_star']:+.2f} "
+                 f"steps (the mean there is the line's, the interval the regression's); N* predicted "
+                 f"after the first look: {_count(ver.get('predicted_runs'))}; lack of fit p = "
+                 f"{_count(lof.get('p'), '.3g')}")
     fam = summary["family"]
     echo(f"  parameter sets not ruled out (±{summary['tolerance_pct']} % band, implausibility <= 3): "
          f"{fam['n_consistent']} of {fam['n_candidates']} candidates; 90 % ranges (5–95 %):")
@@ -444,3 +430,20 @@ def print_summary(summary: dict, echo) -> None:
         echo(f"  warning: {warning}")
     if summary.get("message"):
         echo(f"  {summary['message']}")
+
+
+def _count(value, spec: str = ".0f") -> str:
+    return format(value, spec) if isinstance(value, int | float) and math.isfinite(value) else "–"
+
+
+def _undecided_note(verification: dict | None, tol: float) -> str:
+    """': the last line's interval …, it needs ≈ N runs in all' for a verification left undecided."""
+    if not verification or verification.get("outcome") != "inconclusive" \
+            or not math.isfinite(verification.get("mean", math.nan)):
+        return ""
+    lo, hi = verification["ci_deg"]
+    need = verification.get("predicted_runs_final", math.nan)
+    return (f": the last verification's {verification['confidence']:.0%} interval was {lo:.2f}–{hi:.2f}° "
+            f"after {verification['n']} runs (sd {verification['sd']:.1f}°), wider than ±{tol:.2f}°; at that "
+            f"sd and its crossing {verification['s_star']:+.2f} steps from the line's start it needs "
+            f"≈ {_count(need)} runs in all")

@@ -45,9 +45,12 @@ def test_reaches_and_confirms_the_target(tmp_path):
     # confirmed = the whole confidence interval inside target ± 2 %
     lo, hi = ver["ci_deg"]
     assert ver["outcome"] == "confirmed" and 35 * 0.98 <= lo <= hi <= 35 * 1.02
-    # chunks of half the runs a confirmation needs at the measured scatter, 4 … verify_chunk
-    chunk = min(8, max(4, math.ceil(summary["evidence"]["runs_to_confirm_min"] / 2)))
-    assert ver["n"] % chunk == 0 and summary["runs"]["total"] <= 400
+    # a local line: three replicated levels along the surrogate's gradient, the first look half
+    # what one point needs at the pooled scatter (at least 2 runs a level), later ones ≤ 3 chunks
+    assert ver["method"] == "local line" and len(ver["levels"]) == 3
+    first = max(2, math.ceil(summary["evidence"]["runs_to_confirm_min"] / 2 / 3))
+    assert all(level["n"] >= first for level in ver["levels"]) and summary["runs"]["total"] <= 400
+    assert ver["lack_of_fit"]["p"] >= 0.05
     assert summary["runs"]["by_stage"]["initial"] == 8 * 4
     fam = summary["family"]
     assert fam["n_consistent"] > 0
@@ -55,7 +58,7 @@ def test_reaches_and_confirms_the_target(tmp_path):
         lo, hi = fam["credible_range_5_95"][f]
         assert BOUNDS[f][0] <= lo <= hi <= BOUNDS[f][1]
     assert (tmp_path / "runs.csv").exists() and (tmp_path / "sequential.png").exists()
-    assert max(calls[1:]) <= 8  # batches of 2 points × 4 replicates, verification chunks of 8
+    assert max(calls[1:]) <= 3 * 8  # batches of 2 points × 4 replicates, verification looks ≤ 3 × 8
     assert summary["evidence"]["noise_sd_deg"] == pytest.approx(1.0, rel=0.3)
 
 
@@ -107,19 +110,27 @@ def test_one_replicate_per_point_is_refused(tmp_path):
         run_sequential(tmp_path, evaluate, SequentialSettings(target=35.0, bounds=BOUNDS, replicates=1))
 
 
-def test_a_verification_capped_before_its_interval_decides_is_only_provisional(tmp_path):
-    # 20 runs at 3° scatter give a ±1.4° interval, wider than the ±0.7° band: the mean may land
-    # inside, but the campaign must not call that confirmed
+def test_a_verification_capped_before_its_interval_decides_is_never_a_result(tmp_path):
+    # 20 runs at 3° scatter give a ±1.4° interval, wider than the ±0.7° band; the line's mean at its
+    # crossing is the target by construction, so only the interval may count: no status, no values
     evaluate, _ = make_evaluator(scale=1.0, noise=3.0, seed=1)
     settings = SequentialSettings(target=35.0, bounds=BOUNDS, n_initial=6, replicates=3, verify_chunk=10,
                                   max_verify=20, max_runs=300, seed=1)
     summary = run_sequential(tmp_path, evaluate, settings)
-    assert summary["status"] == "verified_mean_only"
-    ver = summary["verification"]
-    assert ver["outcome"] == "inconclusive" and ver["n"] == 20 and ver["rel_error_pct"] <= 2.0
-    lo, hi = ver["ci_deg"]
-    assert lo < 35 * 0.98 or hi > 35 * 1.02
-    assert "provisional" in summary["warnings"][0] and summary["calibrated"]
+    assert summary["status"] in ("budget_exhausted", "noise_limited") and "calibrated" not in summary
+    for ver in summary["verifications"]:
+        lo, hi = ver["ci_deg"]
+        assert ver["runs"] <= 20 and (lo < 35 * 0.98 or hi > 35 * 1.02 or ver["outcome"] == "lack_of_fit")
+
+
+def test_an_undecided_line_at_the_end_of_the_budget_says_what_it_would_need(tmp_path):
+    evaluate, _ = make_evaluator(scale=1.0, noise=3.0, seed=1)
+    settings = SequentialSettings(target=35.0, bounds=BOUNDS, n_initial=6, replicates=3, verify_chunk=10,
+                                  max_runs=60, explore_runs=18, seed=1)
+    summary = run_sequential(tmp_path, evaluate, settings)
+    assert summary["status"] == "budget_exhausted" and "calibrated" not in summary
+    assert summary["verification"]["outcome"] == "inconclusive"
+    assert "runs in all" in summary["message"] and "interval was" in summary["message"]
 
 
 def test_a_budget_too_small_for_one_verification_chunk_ends_instead_of_looping(tmp_path):
@@ -129,20 +140,6 @@ def test_a_budget_too_small_for_one_verification_chunk_ends_instead_of_looping(t
     summary = run_sequential(tmp_path, evaluate, settings)
     assert summary["status"] == "budget_exhausted" and summary["runs"]["total"] <= 23
     assert summary["verifications"][-1]["outcome"] == "no_budget"
-
-
-def test_runs_to_decide_is_the_cheaper_of_confirming_and_rejecting():
-    from cotcal.calibrate.verification import runs_to_decide
-
-    rng = np.random.default_rng(0)
-    noise = rng.normal(0, 1, 4000)
-    noise = (noise - noise.mean()) / noise.std(ddof=1) * 10.0  # sd exactly 10
-    # on target: confirming needs (1.96·10/0.95)² ≈ 426 runs; rejecting is impossible
-    assert runs_to_decide(47.46 + noise, 47.46, 0.95, 0.95) == pytest.approx(426, rel=0.01)
-    # 0.7° off, between tol/2 and tol: both decisions cost thousands (the "grey zone")
-    assert runs_to_decide(48.16 + noise, 47.46, 0.95, 0.95) > 6000
-    # 3° off: rejected quickly
-    assert runs_to_decide(50.46 + noise, 47.46, 0.95, 0.95) == pytest.approx(60.25, rel=0.01)
 
 
 def test_fixed_factors_are_held_and_a_quiet_heap_confirms_in_a_few_dozen_runs(tmp_path):
@@ -183,25 +180,31 @@ def test_every_factor_fixed_is_refused(tmp_path):
         run_sequential(tmp_path, lambda stage, rows: [], SequentialSettings(target=30.0, bounds=bounds))
 
 
-def test_a_verification_the_budget_cannot_decide_gives_way_to_a_better_point(tmp_path):
-    """A point 0.5° off a ±0.7° band needs ~30 runs to confirm: with a 40-run budget the
-    verification stops as futile once the budget cannot decide it, its runs correct the
-    surrogate, and a second point is verified."""
+def test_a_candidate_off_target_is_confirmed_where_the_line_crosses_it(tmp_path):
+    """The surrogate's candidate is a few tenths off (4 start points of 2 runs): one point would
+    need (z·σ/(tol − |bias|))² runs, the line through it places its answer at the crossing and
+    confirms within a 40-run budget, at a parameter set other than the candidate."""
     bounds = {"restitution": (0.168, 0.168), "rolling_friction": (0.02, 0.30),
               "static_friction": (0.20, 0.80), "cohesion_energy_density": (0.0, 0.0)}
-    rng = np.random.default_rng(108)
+    rng = np.random.default_rng(100)
+
+    def angle(p):
+        return (16 + 60 * p["rolling_friction"] - 60 * p["rolling_friction"] ** 2
+                + 14 * p["static_friction"] - 5 * p["static_friction"] ** 2)
 
     def evaluate(stage, rows):
-        return [{**r, "status": "ok", "repose_angle_deg": 16 + 60 * r["rolling_friction"]
-                 - 60 * r["rolling_friction"] ** 2 + 14 * r["static_friction"]
-                 - 5 * r["static_friction"] ** 2 + rng.normal(0, 0.6)} for r in rows]
+        return [{**r, "status": "ok", "repose_angle_deg": angle(r) + rng.normal(0, 0.6)} for r in rows]
 
     settings = SequentialSettings(target=34.5, bounds=bounds, n_initial=4, replicates=2,
                                   verify_chunk=20, min_verify_chunk=4, max_runs=40, seed=8)
     summary = run_sequential(tmp_path, evaluate, settings)
-    outcomes = [v["outcome"] for v in summary["verifications"]]
-    assert outcomes[0] == "futile" and outcomes[-1] == "confirmed", summary["verifications"]
     assert summary["status"] == "verified" and summary["runs"]["total"] <= 40
+    ver = summary["verification"]
+    assert ver["outcome"] == "confirmed" and ver["s_star"] != 0.0
+    lo, hi = ver["ci_deg"]
+    assert lo <= angle(summary["solution"]["params"]) <= hi
+    assert summary["calibrated"]["particle-particle.rolling_friction"] == summary["solution"]["params"][
+        "rolling_friction"]
 
 
 def test_a_proposed_point_on_the_box_edge_is_named_in_the_message():
