@@ -19,18 +19,19 @@ def _fmt(value: float, digits: int = 10) -> str:
     return f"{float(value):.{digits}g}"
 
 
-@functools.lru_cache(maxsize=1)
-def environment() -> jinja2.Environment:
-    env = jinja2.Environment(
-        loader=jinja2.FileSystemLoader(str(TEMPLATE_DIR)),
-        undefined=jinja2.StrictUndefined,
-        keep_trailing_newline=True,
-        trim_blocks=True,
-        lstrip_blocks=True,
-    )
+def _environment(directory: str, **options) -> jinja2.Environment:
+    """Templates in ``directory`` with cotcal's settings: undefined values are errors, lines kept
+    as written, the ``f`` number filter and ``COMPLETION_MARKER``."""
+    env = jinja2.Environment(loader=jinja2.FileSystemLoader(directory), undefined=jinja2.StrictUndefined,
+                             keep_trailing_newline=True, trim_blocks=True, lstrip_blocks=True, **options)
     env.filters["f"] = _fmt
     env.globals["COMPLETION_MARKER"] = COMPLETION_MARKER
     return env
+
+
+@functools.lru_cache(maxsize=1)
+def environment() -> jinja2.Environment:
+    return _environment(str(TEMPLATE_DIR))
 
 
 def render_deck(template: str, context: dict[str, Any]) -> str:
@@ -53,17 +54,7 @@ def render_deck(template: str, context: dict[str, Any]) -> str:
 def file_environment(directory: str) -> jinja2.Environment:
     """The environment of templates beside a case file (``{% include %}`` finds its neighbours);
     the same settings and filters as cotcal's own templates."""
-    env = jinja2.Environment(
-        loader=jinja2.FileSystemLoader(directory),
-        undefined=jinja2.StrictUndefined,
-        keep_trailing_newline=True,
-        trim_blocks=True,
-        lstrip_blocks=True,
-        auto_reload=True,
-    )
-    env.filters["f"] = _fmt
-    env.globals["COMPLETION_MARKER"] = COMPLETION_MARKER
-    return env
+    return _environment(directory, auto_reload=True)
 
 
 def _template_line(err: BaseException, path: Path) -> str:
