@@ -80,7 +80,8 @@ def _html_cell(value: Any) -> str:
     return html.escape(_fmt_value(value))
 
 
-#: Stage statuses that mean "the result met its target"; every other status is a miss.
+#: Stage statuses that mean "the result met its target"; every other status is a miss
+#: (``verified_mean_only``: sequential campaigns made before the line verification).
 MET = {"ok", "verified", "verified_mean_only"}
 
 

@@ -254,7 +254,7 @@ def run_twin(case_file, overrides: list[str], truths: list[str] | None, out: Pat
                             f"ceiling the calibration found from sinking runs ({ceiling:.0f} J/m³): "
                             "it never searched there")
         status = calibration["status"]
-        calibrated = status in (("verified", "verified_mean_only") if strategy == "sequential" else ("ok",))
+        calibrated = status in (("verified",) if strategy == "sequential" else ("ok",))
         reported = (calibration.get("family") or {}).get("credible_range_5_95") or {}
         refit = refit_surrogate(out / "calibration", calibration, target["half_width_deg"], truth) \
             if strategy == "sequential" else {}

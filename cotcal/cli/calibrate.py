@@ -99,7 +99,7 @@ def repose(
             emit_json(summary)
         else:
             print_sequential(summary, typer.echo)
-        if summary["status"] not in ("verified", "verified_mean_only"):
+        if summary["status"] != "verified":
             raise typer.Exit(1)
         return
     summary = run_calibration(loaded, out_dir, settings,
