@@ -98,6 +98,12 @@ def headline(stage: str, summary: dict) -> tuple[bool, str]:
                  f"the target {_fmt(summary.get('target_deg'))}° (tolerance {_fmt(ver.get('tolerance_pct'))} %)")
         if not met and summary.get("calibrated"):
             line += "; the material card marks these values as not verified"
+    ident = summary.get("identification")
+    if ident:  # the spread protocol: what was identified, what was predicted
+        line += f" — {ident['line']}"
+        if summary.get("predicted_conditions"):
+            line += (f"; predicted (never refitted): "
+                     f"{', '.join(summary['predicted_conditions'])}")
     if (summary.get("validation") or {}).get("line"):  # the spread validation's verdict
         line += f" — {summary['validation']['line']}"
     if summary.get("message") and not met:

@@ -27,6 +27,7 @@ from cotcal.config.materials import Material, PairProperties, SizeClass
 from cotcal.config.repose import ReposeFactors, ReposeTest
 from cotcal.config.spread import (
     SpreadCondition,
+    SpreadIdentification,
     SpreadModulusCheck,
     SpreadSensitivity,
     SpreadTest,
@@ -40,7 +41,7 @@ __all__ = [
     "InclineTest", "ResponseSpec",
     "LiggghtsSettings", "Material", "NonNegativeFloat", "PairProperties", "PositiveFloat",
     "ReferenceValue", "ReposeFactors", "ReposeTest", "RollSetup", "RollTest", "SizeClass",
-    "SpreadCondition", "SpreadModulusCheck", "SpreadSensitivity", "SpreadTest", "SpreadVariant",
-    "StalkClass", "Tests", "calibrated_overrides", "case_hash",
+    "SpreadCondition", "SpreadIdentification", "SpreadModulusCheck", "SpreadSensitivity",
+    "SpreadTest", "SpreadVariant", "StalkClass", "Tests", "calibrated_overrides", "case_hash",
     "case_path", "case_with", "load_case", "parse_overrides", "resolve_executable",
 ]

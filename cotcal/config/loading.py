@@ -74,7 +74,8 @@ def _describe_error(err: dict) -> str:
 
 
 def parse_overrides(assignments: list[str] | None) -> list[tuple[str, Any]]:
-    """Parse ``--set dotted.key=value`` strings; the value is read as TOML, else as a string."""
+    """Parse ``--set dotted.key=value`` strings; the value is read as TOML, else as a string
+    (``none`` for an optional table removes it, e.g. ``tests.spread.second_value=none``)."""
     parsed = []
     for item in assignments or []:
         if "=" not in item:
@@ -106,6 +107,9 @@ def _apply_override(data: dict, key: str, value: Any, source: str) -> None:
     last = parts[-1]
     if isinstance(node, list):
         node[int(last)] = value
+    elif isinstance(value, str) and value.lower() == "none" and (
+            node.get(last) is None or isinstance(node.get(last), dict)):
+        node[last] = None  # `--set tests.spread.identification=none`: drop an optional table
     else:
         node[last] = value
 

@@ -67,6 +67,32 @@ class SpreadModulusCheck(_Strict):
     replicates: Annotated[int, Field(ge=2)] = Field(6, description="stiff runs (seeds 0..n-1)")
 
 
+class SpreadIdentification(_Strict):
+    """The protocol's one machine unknown: a ``[tests.spread]`` key identified on ONE condition
+    from replicated runs at a few levels (a linear, hence monotone, fit of η and its inverse at the
+    bench's η). Every other condition then runs at the identified value as a prediction."""
+
+    parameter: str = Field(description="the [tests.spread] key identified, e.g. gate_hinge_height")
+    condition: str = Field(description="name of the one condition it is identified on")
+    levels: tuple[float, ...] = Field(min_length=2, description="values run, increasing")
+    search_range: tuple[float, float] = Field(
+        description="(low, high): the identified value must fall inside; the levels too")
+    replicates: Annotated[int, Field(ge=1)] = Field(4, description="runs per level (seeds 0..n-1)")
+    criterion: str = Field("", description="why this unknown, and its range (for the report)")
+
+    _ordered = field_validator("search_range")(_ordered_range)
+
+    @model_validator(mode="after")
+    def _levels_inside(self) -> SpreadIdentification:
+        lo, hi = self.search_range
+        if list(self.levels) != sorted(set(self.levels)):
+            raise ValueError(f"levels {list(self.levels)} must be distinct and increasing")
+        if self.levels[0] < lo or self.levels[-1] > hi:
+            raise ValueError(f"levels {list(self.levels)} must lie inside search_range "
+                             f"[{lo:g}, {hi:g}]")
+        return self
+
+
 class SpreadTest(_Strict):
     """Vibrating-spreading validation: stalk clumps + residues, vibrating box, baffle, belt.
 
@@ -98,6 +124,9 @@ class SpreadTest(_Strict):
     gate_hinge_height: PositiveFloat = Field(
         0.13, description="gate hinge above the box floor at the outlet lip, m; the gap under "
                           "the gate's lower edge is gate_hinge_height − gate_length·sin(angle)")
+    chute_angle_deg: Annotated[float, Field(gt=0, lt=60)] | None = Field(
+        None, description="outlet chute (the plate hinged at the lip, baffle_length long) slope "
+                          "below horizontal, degrees; None = the condition's baffle angle")
     gate_gap: NonNegativeFloat = Field(
         0.0, description="metering gate: gap between the box floor and the lower edge of a "
                          "vertical gate plate spanning the box width, m (0 = no metering gate)")
@@ -154,6 +183,12 @@ class SpreadTest(_Strict):
         None, description="full mode only: wrong parameter sets run at one condition")
     modulus_check: SpreadModulusCheck | None = Field(
         None, description="full mode only: one condition at a stiffer stalk modulus")
+    identification: SpreadIdentification | None = Field(
+        None, description="the one machine unknown identified on one condition before the "
+                          "other conditions are predicted")
+    second_value: SpreadSensitivity | None = Field(
+        None, description="full mode only: the most influential other unknown at a second "
+                          "defensible value (variants of [tests.spread] keys), at one condition")
 
     @model_validator(mode="after")
     def _consistent(self) -> SpreadTest:
@@ -194,10 +229,18 @@ class SpreadTest(_Strict):
         if len(set(names)) != len(names):
             raise ValueError(f"condition names must be unique, found {names}")
         for label, check in (("sensitivity", self.sensitivity),
-                             ("modulus_check", self.modulus_check)):
+                             ("modulus_check", self.modulus_check),
+                             ("identification", self.identification),
+                             ("second_value", self.second_value)):
             if check is not None and check.condition not in names:
                 raise ValueError(f"{label}.condition `{check.condition}` is not a condition; "
                                  f"expected one of {', '.join(names)}")
+        ident = self.identification
+        if ident is not None:
+            fields = type(self).model_fields
+            if ident.parameter not in fields or fields[ident.parameter].annotation is not float:
+                raise ValueError(f"identification.parameter `{ident.parameter}` is not a numeric "
+                                 "[tests.spread] key (e.g. gate_hinge_height)")
         if self.sensitivity is not None:
             variant_names = [v.name for v in self.sensitivity.variants]
             if len(set(variant_names)) != len(variant_names) or "case" in variant_names:

@@ -284,7 +284,7 @@ class CheckRuns:
     """One of the full mode's checks on the validation itself: ``runs`` seeds (0..n−1, the main
     campaign's) of ``case`` (a variant of the campaign's case) at ``condition``."""
 
-    kind: str          # "sensitivity" | "modulus"
+    kind: str          # "sensitivity" | "second_value" | "modulus"
     name: str          # the variant's name (results.csv `variant`)
     label: str         # its column in `cotcal plan`
     case: Case
@@ -313,6 +313,12 @@ def check_runs(case: Case) -> list[CheckRuns]:
             vcase = case_with(case, v.overrides, source=f"{where}.sensitivity variant `{v.name}`")
             out.append(CheckRuns("sensitivity", v.name, v.name, vcase, by_name[sens.condition],
                                  sens.replicates or test.replicates))
+    if test.second_value is not None:
+        alt = test.second_value
+        for v in alt.variants:
+            vcase = case_with(case, v.overrides, source=f"{where}.second_value variant `{v.name}`")
+            out.append(CheckRuns("second_value", v.name, v.name, vcase, by_name[alt.condition],
+                                 alt.replicates or test.replicates))
     if modulus_check_applies(test):
         mod = test.modulus_check
         scale = mod.stalk_youngs_modulus_scale
@@ -324,10 +330,25 @@ def check_runs(case: Case) -> list[CheckRuns]:
     return out
 
 
+def level_case(case: Case, value: float) -> Case:
+    """The case with the protocol's identified parameter at ``value``
+    (:mod:`cotcal.vtests.spread_identify`)."""
+    from cotcal.config import case_with
+
+    ident = test_config(case).identification
+    return case_with(case, {f"tests.spread.{ident.parameter}": value},
+                     source=f"{case_path(case)}: tests.spread.identification")
+
+
 def plan(case: Case) -> list[dict[str, Any]]:
     """Cost estimate for ``cotcal plan``: one column per condition, then the full mode's checks
     (sensitivity variants, stiff stalk). ``est_wall_s_per_run`` assumes the typical vibration
     time (``typical_vibration_time``, measured), ``…_max`` the cap (``max_vibration_time``)."""
     test = test_config(case)
     rows = [_plan_row(case, cond.name, test.replicates) for cond in test.conditions]
+    ident = test.identification
+    if ident is not None:  # the protocol's first stage (its cost at the middle level)
+        middle = level_case(case, ident.levels[len(ident.levels) // 2])
+        rows.insert(0, _plan_row(middle, f"identify on {ident.condition}",
+                                 len(ident.levels) * ident.replicates))
     return rows + [_plan_row(c.case, c.label, c.runs) for c in check_runs(case)]

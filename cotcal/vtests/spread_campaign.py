@@ -20,8 +20,18 @@ from cotcal.config import Case, SpreadTest, case_hash, case_path
 from cotcal.errors import ConfigError
 from cotcal.runner import RunnerSettings
 from cotcal.vtests import spread_checks
-from cotcal.vtests.spread import NAME, make_point, mixture, stalk_material, test_config, timestep
+from cotcal.vtests.spread import (
+    NAME,
+    level_case,
+    make_point,
+    mixture,
+    stalk_material,
+    test_config,
+    timestep,
+)
+from cotcal.vtests.spread_identify import identification_points, identify
 from cotcal.vtests.spread_measure import write_series
+from cotcal.vtests.spread_mechanisms import mechanisms
 from cotcal.vtests.spread_summary import summarise
 from cotcal.workspace import PointSpec
 
@@ -78,9 +88,6 @@ def run_campaign(case: Case, out_dir: Path, settings: RunnerSettings, *, executo
     if test.timeout_s:
         settings = dataclasses.replace(settings, timeout_s=test.timeout_s)
     out_dir = Path(out_dir)
-    specs = campaign_points(case, quick=quick)
-    if not quick:  # the test's checks on itself: wrong parameters, a stiffer stalk
-        specs += spread_checks.check_points(case)
     warnings: list[str] = []
     if test.stalk_youngs_modulus_scale != 1.0:
         stalk = stalk_material(case, test)
@@ -96,14 +103,31 @@ def run_campaign(case: Case, out_dir: Path, settings: RunnerSettings, *, executo
         "quick": quick, "settings": settings_report(case, test),
         "mixture": mixture(case, test).report(), "warnings": warnings,
     }
+    executor = executor or LocalExecutor(1)
     with CampaignLock(out_dir):
-        batch = run_points(specs, out_dir, settings, executor=executor or LocalExecutor(1),
+        identified: list[dict] = []
+        if test.identification is not None:  # the protocol: identify first, then predict
+            id_batch = run_points(identification_points(case, quick=quick), out_dir, settings,
+                                  executor=executor, progress=progress,
+                                  retry_failed=retry_failed, description="spread/identification")
+            identified = id_batch.results
+            summary["identification"] = identify(case, identified)
+            if not summary["identification"]["identified"]:
+                return _not_identified(summary, identified, out_dir)
+            case = level_case(case, summary["identification"]["value"])
+            test = test_config(case)
+            summary["settings"] = settings_report(case, test)
+        specs = campaign_points(case, quick=quick)
+        if not quick:  # the test's checks on itself: wrong parameters, a stiffer stalk
+            specs += spread_checks.check_points(case)
+        batch = run_points(specs, out_dir, settings, executor=executor,
                            progress=progress, retry_failed=retry_failed,
                            description="spread/runs")
         results = batch.results
-        frame = results_frame(results)
+        frame = results_frame(identified + results)
         frame.to_csv(out_dir / "results.csv", index=False)
         summary.update(summarise(test, results))
+        summary["mechanisms"] = mechanisms(test, results, _stalk_wall_friction(case, test))
         if summary.get("modulus_check") and summary["modulus_check"]["complete"] \
                 and not summary["modulus_check"]["reduction_kept"]:
             warnings.append(summary["modulus_check"]["line"])
@@ -144,10 +168,32 @@ def run_campaign(case: Case, out_dir: Path, settings: RunnerSettings, *, executo
                                 **{f"top_view_{c}": p for c, p in paths["top_view_per_condition"]
                                    .items()}}
             summary["top_views"] = paths["top_views"]
-        if batch.n_failed:  # summarise counts failed results; the batch has the last word
+        if batch.n_failed or (identified and summary["identification"]["runs_failed"]):
+            # summarise counts failed results; the batches have the last word
             summary["status"] = "incomplete"
         summary["report_rows"] = report_rows(summary)
         write_json_atomic(out_dir / "summary.json", summary)
+    return summary
+
+
+def _stalk_wall_friction(case: Case, test: SpreadTest) -> float:
+    return case.pair(test.stalk, test.wall).static_friction
+
+
+def _not_identified(summary: dict, identified: list[dict], out_dir: Path) -> dict:
+    """The protocol stops here: without its identified value nothing can be predicted."""
+    from cotcal.campaign import results_frame
+    from cotcal.workspace import write_json_atomic
+
+    results_frame(identified).to_csv(out_dir / "results.csv", index=False)
+    summary["status"] = "not_validated"
+    summary["validation"] = {"passed": False, "reasons": [summary["identification"]["line"]],
+                             "line": summary["identification"]["line"]}
+    summary["runs"] = {"total": len(identified), "failed": summary["identification"][
+        "runs_failed"]}
+    summary["report_rows"] = {"status": "not_validated",
+                              "identification": summary["identification"]["line"]}
+    write_json_atomic(out_dir / "summary.json", summary)
     return summary
 
 
@@ -252,6 +298,25 @@ def _num(value: float, fmt: str = ".2f") -> str:
 def report_rows(summary: dict) -> dict[str, Any]:
     """Quantity → value lines for ``cotcal report`` (dict values render as small tables)."""
     rows: dict[str, Any] = {"status": summary.get("status", "?")}
+    ident = summary.get("identification")
+    if ident:
+        rows["identification (the protocol's one machine unknown)"] = {
+            "result": ident["line"], "criterion": ident.get("criterion") or "—",
+            "search range": f"{ident['search_range'][0]:g} … {ident['search_range'][1]:g}",
+            **{f"level {k}": (f"η {v['mean_pct']:.2f} % (95 % CI {_num(v['ci95_pct'][0])} … "
+                              f"{_num(v['ci95_pct'][1])}, n = {v['n']}); discharge "
+                              f"{_num(v['discharge_rate_kg_s_mean'], '.3f')} kg/s; stalk layers "
+                              f"{_num(v['belt_layers_weighted_mean'])}")
+               for k, v in ident["per_level"].items()}}
+    if summary.get("predicted_conditions"):
+        rows["predicted conditions' mean relative error %"] = summary[
+            "predicted_mean_relative_error_pct"]
+    for group in ("frequency", "baffle"):
+        for m in (summary.get("mechanisms") or {}).get(group, []):
+            key = (f"mechanism: frequency → discharge at baffle {m['baffle_deg']:g}°"
+                   if group == "frequency" else
+                   f"mechanism: baffle → discharge at {m['frequency_hz']:g} Hz")
+            rows[key] = m["line"]
     val = summary.get("validation")
     if val:
         rows["validation"] = {
@@ -327,6 +392,11 @@ def print_summary(summary: dict, echo) -> None:
                      f"5–95 % in {e['discharge_time_s_mean']:.1f} s")
         else:
             echo(f"  {name}: no successful run")
+    if summary.get("identification"):
+        echo(f"  {summary['identification']['line']}")
+    for group in ("frequency", "baffle"):
+        for m in (summary.get("mechanisms") or {}).get(group, []):
+            echo(f"  mechanism ({group}): {m['line']}")
     for e in summary.get("effects", {}).values():
         lo, hi = e["ci95"]
         wlo, whi = e["welch_ci95"]

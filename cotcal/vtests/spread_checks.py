@@ -62,7 +62,24 @@ def _interval(e: dict, unit: str = "points", fmt: str = "+.2f") -> str:
 
 def sensitivity(test: SpreadTest, main: list[dict], checks: list[dict]) -> dict[str, Any] | None:
     """Each variant − the case, paired over common seeds at the sensitivity condition."""
-    sens = test.sensitivity
+    return _variants(test, test.sensitivity, "sensitivity", main, checks)
+
+
+def second_value(test: SpreadTest, main: list[dict], checks: list[dict]) -> dict[str, Any] | None:
+    """The most influential other machine unknown at its second defensible value − the case's,
+    paired over common seeds: how much the predictions depend on that choice."""
+    out = _variants(test, test.second_value, "second_value", main, checks)
+    if out and out["complete"]:
+        moved = [v for v in out["variants"] if v["moves"]]
+        out["line"] = ("; ".join(
+            f"`{v['name']}` moves η {_interval(v['difference'])}" for v in out["variants"])
+            + (": THE PREDICTIONS DEPEND ON THIS CHOICE beyond their noise" if moved
+               else ": inside the noise at this n"))
+    return out
+
+
+def _variants(test: SpreadTest, sens, kind: str, main: list[dict],
+              checks: list[dict]) -> dict[str, Any] | None:
     if sens is None:
         return None
     seeds = {run_seed(test, k) for k in range(sens.replicates or test.replicates)}
@@ -70,7 +87,7 @@ def sensitivity(test: SpreadTest, main: list[dict], checks: list[dict]) -> dict[
                                             == sens.condition]).items() if k in seeds}
     variants = []
     for variant in sens.variants:
-        runs = [r for r in checks if r["labels"].get("check") == "sensitivity"
+        runs = [r for r in checks if r["labels"].get("check") == kind
                 and r["labels"].get("variant") == variant.name]
         values = _by_seed(runs)
         diff = effect(values, reference)
@@ -140,12 +157,21 @@ def report_rows(summary: dict) -> dict[str, Any]:
     mod = summary.get("modulus_check")
     if mod:
         rows[f"stalk modulus check at {mod['condition']}"] = mod["line"]
+    alt = summary.get("second_value")
+    if alt:
+        table = {"case's value": f"η {alt['reference']['mean']:.2f} % (n = "
+                                 f"{alt['reference']['n']})"}
+        for v in alt["variants"]:
+            table[f"{v['name']}: {v['description']}"] = (
+                f"η {v['mean']:.2f} % (n = {v['n']}); − case: {_interval(v['difference'])}")
+        table["verdict"] = alt["line"]
+        rows[f"most influential other unknown at a second value ({alt['condition']})"] = table
     return rows
 
 
 def print_lines(summary: dict, echo) -> None:
     if (summary.get("layer_response") or {}).get("slope_pct_per_layer") is not None:
         echo(f"  layers: {summary['layer_response']['line']}")
-    for key in ("sensitivity", "modulus_check"):
+    for key in ("sensitivity", "modulus_check", "second_value"):
         if summary.get(key):
             echo(f"  {key.replace('_', ' ')}: {summary[key]['line']}")

@@ -34,7 +34,8 @@ class Machine:
     width: float
     wall_height: float
     floor_z: float
-    baffle_angle_deg: float
+    baffle_angle_deg: float      # the condition's: sets the throttling gate (when there is one)
+    chute_angle_deg: float       # the outlet chute's below the lip
     tip_x: float
     tip_z: float
     belt_x0: float
@@ -51,7 +52,7 @@ class Machine:
         """Region parameters of the deck (and of :func:`classify`)."""
         hy = self.width / 2 + 0.05
         d = self.domain
-        a = math.radians(self.baffle_angle_deg)
+        a = math.radians(self.chute_angle_deg)
         normal = (math.sin(a), 0.0, math.cos(a))
         point = (-BAFFLE_ZONE_DEPTH * normal[0], 0.0, self.floor_z - BAFFLE_ZONE_DEPTH * normal[2])
         return {
@@ -67,7 +68,8 @@ class Machine:
 
 def machine(test: SpreadTest, condition: SpreadCondition) -> Machine:
     length, width, height = test.box_size
-    a = math.radians(condition.baffle_angle_deg)
+    chute_deg = test.chute_angle_deg or condition.baffle_angle_deg
+    a = math.radians(chute_deg)
     tip_x = test.baffle_length * math.cos(a)
     tip_z = test.floor_height - test.baffle_length * math.sin(a)
     belt_x1 = test.belt_start + test.belt_length
@@ -93,7 +95,7 @@ def machine(test: SpreadTest, condition: SpreadCondition) -> Machine:
     if test.belt_start >= tip_x:
         raise ConfigError("tests.spread.belt_start must lie before the baffle tip "
                           f"(x = {tip_x:.3f} m)")
-    return Machine(-length, width, height, test.floor_height, condition.baffle_angle_deg,
+    return Machine(-length, width, height, test.floor_height, condition.baffle_angle_deg, chute_deg,
                    tip_x, tip_z, test.belt_start, belt_x1, catch_z, domain, factory)
 
 
@@ -113,7 +115,7 @@ def machine_meshes(test: SpreadTest, m: Machine) -> dict[str, Any]:
             meshes.gate(test.gate_length, width, m.baffle_angle_deg, hinge_x=0.0,
                         hinge_z=m.floor_z + test.gate_hinge_height,
                         wall_top_z=m.floor_z + height)),
-        "baffle": meshes.baffle(test.baffle_length, width, m.baffle_angle_deg, lip_x=0.0,
+        "baffle": meshes.baffle(test.baffle_length, width, m.chute_angle_deg, lip_x=0.0,
                                 lip_z=m.floor_z, side_height=test.baffle_side_height),
         "belt": meshes.belt(m.belt_x0, test.belt_length, width),
         "frame": meshes.belt_frame(m.belt_x0, test.belt_length, width, test.skirt_height,

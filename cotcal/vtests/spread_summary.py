@@ -88,11 +88,22 @@ def summarise(test: SpreadTest, results: list[dict]) -> dict[str, Any]:
         "paper_mean_relative_error_source": test.paper_mean_relative_error_source,
         "n_conditions_with_results": len(rel_errors),
     }
+    if test.identification is not None:  # the protocol: one condition fitted, the rest predicted
+        fitted = test.identification.condition
+        predicted = [e["rel_error_pct"] for n, e in conditions.items()
+                     if n != fitted and "rel_error_pct" in e]
+        for name, e in conditions.items():
+            e["role"] = "identified on" if name == fitted else "predicted"
+        out["identification_condition"] = fitted
+        out["predicted_conditions"] = [n for n in conditions if n != fitted]
+        out["predicted_mean_relative_error_pct"] = (statistics.fmean(predicted) if predicted
+                                                    else math.nan)
     out["layer_response"] = layer_response(results)
     out["effects"] = effects_of(test, results)
     out["power"] = power(test, conditions, out["effects"])
     out["sensitivity"] = spread_checks.sensitivity(test, results, checks) if checks else None
     out["modulus_check"] = spread_checks.modulus_check(test, results, checks) if checks else None
+    out["second_value"] = spread_checks.second_value(test, results, checks) if checks else None
     out["validation"] = validation(test, out)
     n_failed = sum(e["n_failed"] for e in conditions.values()) + sum(
         1 for r in checks if r.get("status") != "ok")
@@ -208,7 +219,12 @@ def power(test: SpreadTest, conditions: dict[str, dict], effects: dict[str, dict
 def validation(test: SpreadTest, summary: dict) -> dict[str, Any]:
     """The verdict: the mean relative error within ``mean_error_tolerance_pct`` AND every effect of
     the bench resolved (95 % interval excluding 0) with the bench's sign (at least one effect)."""
-    mre, tol = summary["mean_relative_error_pct"], test.mean_error_tolerance_pct
+    # under the protocol the verdict is on the predicted conditions only (the fitted one is not a
+    # test); the mean over all conditions stays beside it for comparison with the paper's
+    predicted = "predicted_mean_relative_error_pct" in summary
+    mre = summary["predicted_mean_relative_error_pct" if predicted else "mean_relative_error_pct"]
+    tol = test.mean_error_tolerance_pct
+    what = "predicted conditions' mean relative error" if predicted else "mean relative error"
     effects = summary["effects"]
     within = bool(math.isfinite(mre) and mre <= tol)
     resolved = [k for k, e in effects.items() if e["resolved"]]
@@ -216,7 +232,7 @@ def validation(test: SpreadTest, summary: dict) -> dict[str, Any]:
     signs_ok = bool(effects) and len(matched) == len(effects)
     reasons = []
     if not within:
-        reasons.append(f"mean relative error {mre:.2f} % > {tol:g} %" if math.isfinite(mre)
+        reasons.append(f"{what} {mre:.2f} % > {tol:g} %" if math.isfinite(mre)
                        else "no mean relative error (no condition has a result)")
     if not effects:
         reasons.append("no effect of the bench can be formed (the conditions differ in no single "
@@ -240,12 +256,14 @@ def validation(test: SpreadTest, summary: dict) -> dict[str, Any]:
         mod and mod["complete"] and not mod["reduction_kept"])
     passed = within and signs_ok and checks_ok
     paper = test.paper_mean_relative_error_pct
-    line = (f"mean relative error {mre:.2f} % {'≤' if within else '>'} {tol:g} % tolerance"
+    line = (f"{what} {mre:.2f} % {'≤' if within else '>'} {tol:g} % tolerance"
+            + (f" (all {len(summary['conditions'])}: "
+               f"{summary['mean_relative_error_pct']:.2f} %)" if predicted else "")
             + (f" (paper {paper:g} %)" if paper is not None else "")
             + f"; {len(matched)} of {len(effects)} effects resolved with the bench's sign")
     if reasons[int(not within):]:  # the mean error is in the line already
         line += " — " + "; ".join(reasons[int(not within):])
-    return {"mean_relative_error_pct": mre, "tolerance_pct": tol,
+    return {"mean_relative_error_pct": mre, "tolerance_pct": tol, "on_predicted_only": predicted,
             "mean_error_within_tolerance": within,
             "paper_mean_relative_error_pct": test.paper_mean_relative_error_pct,
             "paper_source": test.paper_mean_relative_error_source,

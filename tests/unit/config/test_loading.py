@@ -115,6 +115,23 @@ def test_set_overrides_nested_and_list_keys(cotton_case_path):
     assert case.tests.drop.setups[1].measured_rebound_mm == 30.0
 
 
+def test_set_none_drops_an_optional_table_only(cotton_case_path):
+    case = load_case(cotton_case_path, ["tests.spread.identification=none"])
+    assert case.tests.spread.identification is None
+    with pytest.raises(ConfigError, match=r"tests\.drop\.duration"):  # a value stays a value
+        load_case(cotton_case_path, ["tests.drop.duration=none"])
+
+
+def test_spread_identification_is_validated(cotton_case_path):
+    for override, pattern in (
+            ("tests.spread.identification.condition=test9", "not a condition"),
+            ("tests.spread.identification.parameter=stalk_classes", "not a numeric"),
+            ("tests.spread.identification.levels=[0.30, 0.27]", "increasing"),
+            ("tests.spread.identification.levels=[0.20, 0.30]", "inside search_range")):
+        with pytest.raises(ConfigError, match=pattern):
+            load_case(cotton_case_path, [override])
+
+
 def test_set_is_validated_too(cotton_case_path):
     with pytest.raises(ConfigError, match=r"tests\.drop\.duration.*greater than 0"):
         load_case(cotton_case_path, ["tests.drop.duration=-1"])

@@ -184,15 +184,17 @@ def test_plan_rows_show_atoms_steps_and_time(case):
     keys = {"setup", "atoms", "runs", "rayleigh_time_s", "timestep_s", "steps_per_run",
             "shear_modulus_pa", "resting_overlap_mm", "impact_overlap_mm", "est_wall_s_per_run",
             "disk_mb_per_run"}
-    # the four conditions, then the full mode's checks: two sensitivity variants, the stiff stalk
-    assert [r["setup"] for r in rows] == ["test1", "test2", "test3", "test4", "wrong_low",
-                                          "wrong_high", "E×0.053763"]
+    # the protocol's identification, the four conditions, then the full mode's checks: two
+    # sensitivity variants, the stroke angle's second value, the stiff stalk
+    assert [r["setup"] for r in rows] == ["identify on test1", "test1", "test2", "test3", "test4",
+                                          "wrong_low", "wrong_high", "stroke_20deg", "E×0.053763"]
+    assert rows[0]["runs"] == 12
     for r in rows:
         assert keys <= set(r)
         assert r["atoms"] == spread.mixture(case, case.tests.spread).atoms
         assert r["steps_per_run"] > 100_000 and r["est_wall_s_per_run"] > 60
         assert r["est_wall_s_per_run"] <= r["est_wall_s_per_run_max"]
-    stiff, soft = rows[-1], rows[0]
+    stiff, soft = rows[-1], rows[1]
     assert stiff["runs"] == 6 and stiff["timestep_s"] < soft["timestep_s"] / 3
     assert stiff["est_wall_s_per_run"] > 2.5 * soft["est_wall_s_per_run"]
 
@@ -208,21 +210,24 @@ def test_machine_meshes(case):
     m = spread_machine.machine(test, test.conditions[2])  # 13°
     parts = spread_machine.machine_meshes(test, m)
     assert {k: len(v.cells_dict["triangle"]) for k, v in parts.items()} == {
-        "box": 8 + 2, "baffle": 6, "belt": 2, "frame": 14}  # open box + metering gate
+        "box": 8 + 4, "baffle": 6, "belt": 2, "frame": 14}  # open box + material baffle + wall
+    # the outlet chute keeps its own 15° whatever the condition's baffle angle (13° here)
     plate = parts["baffle"].points
-    assert plate[:, 0].max() == pytest.approx(0.25 * math.cos(math.radians(13)))
-    assert plate[:, 2].min() == pytest.approx(0.15 - 0.25 * math.sin(math.radians(13)))
+    assert plate[:, 0].max() == pytest.approx(0.25 * math.cos(math.radians(15)))
+    assert plate[:, 2].min() == pytest.approx(0.15 - 0.25 * math.sin(math.radians(15)))
     lo, hi = m.domain[0::2], m.domain[1::2]
     for mesh in parts.values():  # LIGGGHTS: meshes must lie inside the domain
         assert np.all(mesh.points >= np.array(lo) + 0.005)
         assert np.all(mesh.points <= np.array(hi) - 0.005)
-    # the metering gate: a vertical plate trough_length before the lip, gate_gap above the floor
-    gate = parts["box"].points[16:]  # 4 quads of the open box, then the gate quad
-    assert np.allclose(gate[:, 0], -test.trough_length)
-    assert gate[:, 2].min() == pytest.approx(m.floor_z + test.gate_gap)
-    assert gate[:, 2].max() == pytest.approx(m.floor_z + test.box_size[2])
-    # the factory sits over the hopper, behind the gate
-    assert m.box_x0 < m.factory[0] and m.factory[1] < -test.trough_length
+    # the material baffle: its lower edge gate_length·cos 13° before the lip, the opening under it
+    # hinge − gate_length·sin 13°, the condition's angle
+    edge = parts["box"].points[16:]
+    a = math.radians(13)
+    assert edge[:, 0].min() == pytest.approx(-test.gate_length * math.cos(a))
+    assert edge[:, 2].min() - m.floor_z == pytest.approx(
+        test.gate_hinge_height - test.gate_length * math.sin(a))
+    # the factory sits over the hopper, behind the baffle
+    assert m.box_x0 < m.factory[0] and m.factory[1] < -test.gate_length * math.cos(a)
     box = meshes.open_box(0.75, 1.0, 0.45, floor_z=0.15)
     assert box.points[:, 2].max() == pytest.approx(0.60)
     assert box.points[:, 0].min() == pytest.approx(-0.75)
@@ -235,12 +240,16 @@ GATE = ["tests.spread.box_size=[1.10,1.0,0.45]", "tests.spread.gate_length=0.35"
 
 def test_metering_gate_is_checked(case):
     path = case_path(case)
+    vertical = ["tests.spread.gate_length=0", "tests.spread.trough_length=0.65"]
     with pytest.raises(ConfigError, match="largest residue"):
-        load_case(path, ["tests.spread.gate_gap=0.05"])
+        load_case(path, [*vertical, "tests.spread.gate_gap=0.05"])
     with pytest.raises(ConfigError, match="do not fit"):
-        load_case(path, ["tests.spread.trough_length=0.80"])
+        load_case(path, [*vertical, "tests.spread.gate_gap=0.11",
+                         "tests.spread.trough_length=0.80"])
     with pytest.raises(ConfigError, match="choose one gate"):
-        load_case(path, ["tests.spread.gate_length=0.35", "tests.spread.gate_hinge_height=0.25"])
+        load_case(path, ["tests.spread.gate_gap=0.11"])
+    with pytest.raises(ConfigError, match="largest residue"):  # the material baffle's opening
+        load_case(path, ["tests.spread.gate_hinge_height=0.20"])
 
 
 def test_gate_gap_follows_the_baffle_angle_and_factory_sits_behind_it(case):

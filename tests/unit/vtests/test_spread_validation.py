@@ -107,7 +107,12 @@ def test_a_mean_error_over_the_tolerance_is_not_validated(case):
     assert out["mean_relative_error_pct"] > 5
     assert out["validation"]["effect_signs_match_bench"]  # the effects are still right
     assert not out["validation"]["passed"] and out["status"] == "not_validated"
-    assert any(r.startswith("mean relative error") and "> 5 %" in r
+    # under the protocol the verdict is on the three predicted conditions, test 1 is fitted
+    assert out["identification_condition"] == "test1"
+    assert out["predicted_conditions"] == ["test2", "test3", "test4"]
+    assert out["validation"]["on_predicted_only"]
+    assert out["validation"]["mean_relative_error_pct"] == out["predicted_mean_relative_error_pct"]
+    assert any(r.startswith("predicted conditions' mean relative error") and "> 5 %" in r
                for r in out["validation"]["reasons"])
     met, line = headline("spread", out)
     assert not met and line.startswith("spread: MISS (status not_validated)")

@@ -1,0 +1,152 @@
+"""The spread protocol's one identified machine unknown (``[tests.spread.identification]``).
+
+It is identified on ONE condition from replicated runs at a few levels: the least-squares line
+of η on the level (a line is monotone; its slope must be resolved, 95 % interval excluding 0),
+its inverse at the bench's η, and the calibration interval of that inverse (the values whose
+95 % confidence band of the line holds the bench's η: Fieller's interval). The value is rounded
+to ``RESOLUTION`` so that a resumed campaign finds the same predicted runs. Every other
+condition then runs at it as a prediction, never adjusted (:mod:`cotcal.vtests.spread_campaign`).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from cotcal.config import Case
+from cotcal.vtests.spread import level_case, make_point, test_config
+from cotcal.workspace import PointSpec
+
+RESPONSE = "exposed_fraction_pct"
+KIND = "identification"
+#: The identified value is rounded to this (m for a length): far below its interval's width.
+RESOLUTION = 1e-4
+
+
+def identification_points(case: Case, *, quick: bool = False) -> list[PointSpec]:
+    """Each level × replicate at the identification condition (replicate k = the main
+    campaign's seed k); quick mode runs one replicate per level."""
+    test = test_config(case)
+    ident = test.identification
+    condition = next(c for c in test.conditions if c.name == ident.condition)
+    specs = []
+    for level in ident.levels:
+        variant = level_case(case, level)
+        for k in range(1 if quick else ident.replicates):
+            spec = make_point(variant, condition, k, check=(KIND, f"{ident.parameter}={level:g}"))
+            spec.labels["level"] = level
+            specs.append(spec)
+    return specs
+
+
+def inverse_line(x, y, target: float, *, confidence: float = 0.95) -> dict[str, Any]:
+    """Line y = a + b·x by least squares, its inverse at ``target`` and Fieller's interval of it.
+
+    The interval is the set of x where ``target`` lies inside the line's confidence band for the
+    mean; it is bounded only when the slope is resolved (then it is [lo, hi]); otherwise it is
+    unbounded and returned as (−inf, inf).
+    """
+    from scipy import stats
+
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    n = len(x)
+    out: dict[str, Any] = {"n": int(n), "levels": sorted({float(v) for v in x})}
+    if n < 3 or len(out["levels"]) < 2:
+        return {**out, "ok": False, "reason": "fewer than 3 runs or 2 levels"}
+    xm = x.mean()
+    sxx = float(((x - xm) ** 2).sum())
+    b = float(((x - xm) * (y - y.mean())).sum() / sxx)
+    a = float(y.mean() - b * xm)
+    resid = y - (a + b * x)
+    s2 = float((resid**2).sum() / (n - 2))
+    t = float(stats.t.ppf(0.5 + confidence / 2, n - 2))
+    se_b = math.sqrt(s2 / sxx)
+    out.update(intercept=a, slope=b, slope_ci95=[b - t * se_b, b + t * se_b],
+               residual_sd=math.sqrt(s2), t=t, target=target,
+               level_means={f"{lv:g}": float(y[x == lv].mean()) for lv in out["levels"]})
+    out["slope_resolved"] = bool(abs(b) > t * se_b)
+    x_hat = (target - a) / b if b != 0 else math.nan
+    out["value"] = x_hat
+    # (a + b x − T)² = t² s² (1/n + (x − x̄)²/Sxx), a quadratic in u = x − x̄
+    d = a + b * xm - target
+    qa = b * b - t * t * s2 / sxx
+    qb = 2 * b * d
+    qc = d * d - t * t * s2 / n
+    disc = qb * qb - 4 * qa * qc
+    if qa > 0 and disc >= 0:
+        r = math.sqrt(disc)
+        out["ci95"] = sorted([xm + (-qb - r) / (2 * qa), xm + (-qb + r) / (2 * qa)])
+    else:
+        out["ci95"] = [-math.inf, math.inf]
+    out["ok"] = bool(out["slope_resolved"] and math.isfinite(x_hat))
+    if not out["ok"]:
+        out["reason"] = ("the slope of η on the level is not resolved (95 % CI "
+                         f"{out['slope_ci95'][0]:+.4g} … {out['slope_ci95'][1]:+.4g} includes 0)")
+    return out
+
+
+def identify(case: Case, results: list[dict]) -> dict[str, Any]:
+    """The identification from its runs: fit, value, interval, verdict (``identified``)."""
+    test = test_config(case)
+    ident = test.identification
+    condition = next(c for c in test.conditions if c.name == ident.condition)
+    runs = [r for r in results if r["labels"].get("check") == KIND]
+    ok = [r for r in runs if r.get("status") == "ok"
+          and math.isfinite(r["responses"].get(RESPONSE, math.nan))]
+    x = [r["labels"]["level"] for r in ok]
+    y = [r["responses"][RESPONSE] for r in ok]
+    fit = inverse_line(x, y, condition.measured_exposed_pct)
+    lo, hi = ident.search_range
+    out: dict[str, Any] = {
+        "parameter": ident.parameter, "condition": ident.condition,
+        "target_pct": condition.measured_exposed_pct, "search_range": [lo, hi],
+        "levels": list(ident.levels), "replicates_per_level": ident.replicates,
+        "criterion": ident.criterion, "runs": len(runs), "runs_ok": len(ok),
+        "runs_failed": len(runs) - len(ok), "fit": fit,
+        "per_level": _per_level(ok),
+    }
+    value = fit.get("value", math.nan)
+    if not fit["ok"]:
+        out.update(identified=False, reason=fit["reason"])
+    elif not lo <= value <= hi:
+        out.update(identified=False, reason=(
+            f"the line reaches the bench's η {condition.measured_exposed_pct:g} % at "
+            f"{ident.parameter} = {value:.4g}, outside the search range [{lo:g}, {hi:g}]"))
+    else:
+        out.update(identified=True, value=round(value / RESOLUTION) * RESOLUTION,
+                   extrapolated=bool(value < ident.levels[0] or value > ident.levels[-1]))
+    out["line"] = _line(out)
+    return out
+
+
+def _per_level(ok: list[dict]) -> dict[str, dict[str, Any]]:
+    from cotcal.stats.effects import t_interval
+
+    out = {}
+    for level in sorted({r["labels"]["level"] for r in ok}):
+        vals = [r["responses"][RESPONSE] for r in ok if r["labels"]["level"] == level]
+        rates = [r["responses"].get("discharge_rate_kg_s", math.nan) for r in ok
+                 if r["labels"]["level"] == level]
+        layers = [r["responses"].get("belt_layers_weighted", math.nan) for r in ok
+                  if r["labels"]["level"] == level]
+        out[f"{level:g}"] = {
+            "n": len(vals), "mean_pct": float(np.mean(vals)),
+            "ci95_pct": list(t_interval(vals)) if len(vals) > 1 else [math.nan, math.nan],
+            "discharge_rate_kg_s_mean": float(np.nanmean(rates)) if rates else math.nan,
+            "belt_layers_weighted_mean": float(np.nanmean(layers)) if layers else math.nan}
+    return out
+
+
+def _line(out: dict[str, Any]) -> str:
+    fit = out["fit"]
+    head = (f"{out['parameter']} on {out['condition']} ({out['runs_ok']} runs at "
+            f"{len(out['levels'])} levels)")
+    if not out["identified"]:
+        return f"NOT IDENTIFIED: {head}: {out['reason']}"
+    lo, hi = fit["ci95"]
+    return (f"identified {out['parameter']} = {out['value']:.4g} (95 % CI {lo:.4g} … {hi:.4g}) "
+            f"from {head}: η = {fit['intercept']:.1f} {fit['slope']:+.1f}·x, residual sd "
+            f"{fit['residual_sd']:.2f} points" + (" — EXTRAPOLATED beyond the levels"
+                                                  if out["extrapolated"] else ""))
