@@ -44,8 +44,8 @@ class ConveyingEstimate:
 
 
 def conveying_estimate(frequency_hz: float, amplitude_m: float, stroke_deg: float,
-                       friction: float, *, gravity: float = 9.81, steps_per_cycle: int = 2000,
-                       cycles: int = 40, settle_cycles: int = 20) -> ConveyingEstimate:
+                       friction: float, *, gravity: float = 9.81, steps_per_cycle: int = 1000,
+                       cycles: int = 30, settle_cycles: int = 15) -> ConveyingEstimate:
     """Steady mean speed of a point mass on a horizontal floor vibrating along the stroke.
 
     ``amplitude_m`` is along the stroke (its horizontal / vertical parts are A cos β, A sin β).

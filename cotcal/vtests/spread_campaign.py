@@ -106,7 +106,14 @@ def run_campaign(case: Case, out_dir: Path, settings: RunnerSettings, *, executo
     executor = executor or LocalExecutor(1)
     with CampaignLock(out_dir):
         identified: list[dict] = []
-        if test.identification is not None:  # the protocol: identify first, then predict
+        if test.identification is not None and quick:
+            ident = test.identification
+            value = getattr(test, ident.parameter)
+            summary["identification"] = {
+                "skipped": True, "parameter": ident.parameter, "value": value,
+                "line": (f"quick mode: {ident.parameter} NOT identified; every condition runs at "
+                         f"the case's value {value:g} (full mode: cotcal run spread)")}
+        elif test.identification is not None:  # the protocol: identify first, then predict
             id_batch = run_points(identification_points(case, quick=quick), out_dir, settings,
                                   executor=executor, progress=progress,
                                   retry_failed=retry_failed, description="spread/identification")
@@ -299,7 +306,9 @@ def report_rows(summary: dict) -> dict[str, Any]:
     """Quantity → value lines for ``cotcal report`` (dict values render as small tables)."""
     rows: dict[str, Any] = {"status": summary.get("status", "?")}
     ident = summary.get("identification")
-    if ident:
+    if ident and ident.get("skipped"):
+        rows["identification (the protocol's one machine unknown)"] = ident["line"]
+    elif ident:
         rows["identification (the protocol's one machine unknown)"] = {
             "result": ident["line"], "criterion": ident.get("criterion") or "—",
             "search range": f"{ident['search_range'][0]:g} … {ident['search_range'][1]:g}",

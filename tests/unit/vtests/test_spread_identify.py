@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from cotcal.vtests.spread_identify import inverse_line
+from cotcal.vtests.spread_identify import identify, inverse_line
 
 
 def test_exact_line_inverts_exactly():
@@ -50,3 +50,30 @@ def test_unresolved_slope_is_not_identified():
 
 def test_too_few_runs():
     assert not inverse_line([0.1, 0.1], [90, 91], 92)["ok"]
+
+
+def _runs(levels_eta: dict[float, list[float]]) -> list[dict]:
+    return [{"status": "ok", "labels": {"check": "identification", "level": lv, "replicate": k},
+             "responses": {"exposed_fraction_pct": eta, "discharge_rate_kg_s": 0.2,
+                           "belt_layers_weighted": 0.7}}
+            for lv, etas in levels_eta.items() for k, eta in enumerate(etas)]
+
+
+def test_identify_on_the_case_inverts_at_test1_and_rounds():
+    from cotcal.config import load_case
+    from tests.conftest import ROOT
+
+    case = load_case(ROOT / "cases" / "cotton.toml")
+    runs = _runs({0.2682: [99.0, 97.5, 100.0, 98.2], 0.2982: [94.1, 91.9, 93.5, 95.0],
+                  0.3282: [88.0, 91.2, 89.5, 90.1]})
+    out = identify(case, runs)
+    assert out["identified"] and not out["extrapolated"]
+    assert out["target_pct"] == 92.87 and out["runs_ok"] == 12
+    assert 0.2982 < out["value"] < 0.3282
+    assert out["value"] == pytest.approx(round(out["fit"]["value"], 4))
+    lo, hi = out["fit"]["ci95"]
+    assert lo < out["value"] < hi and "identified gate_hinge_height" in out["line"]
+    # a line that reaches the bench only far outside the search range is not an identification
+    flat = identify(case, _runs({0.2682: [99.9, 99.7], 0.2982: [99.5, 99.6],
+                                 0.3282: [99.2, 99.4]}))
+    assert not flat["identified"] and flat["line"].startswith("NOT IDENTIFIED")
