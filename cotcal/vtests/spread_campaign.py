@@ -30,6 +30,7 @@ from cotcal.vtests.spread import (
     timestep,
 )
 from cotcal.vtests.spread_identify import identification_points, identify
+from cotcal.vtests.spread_identify import plot as plot_identification
 from cotcal.vtests.spread_measure import write_series
 from cotcal.vtests.spread_mechanisms import mechanisms
 from cotcal.vtests.spread_summary import summarise
@@ -175,6 +176,9 @@ def run_campaign(case: Case, out_dir: Path, settings: RunnerSettings, *, executo
                                 **{f"top_view_{c}": p for c, p in paths["top_view_per_condition"]
                                    .items()}}
             summary["top_views"] = paths["top_views"]
+            if identified and (png := plot_identification(summary["identification"], identified,
+                                                          out_dir)):
+                summary["plots"]["identification"] = png
         if batch.n_failed or (identified and summary["identification"]["runs_failed"]):
             # summarise counts failed results; the batches have the last word
             summary["status"] = "incomplete"
@@ -193,6 +197,8 @@ def _not_identified(summary: dict, identified: list[dict], out_dir: Path) -> dic
     from cotcal.workspace import write_json_atomic
 
     results_frame(identified).to_csv(out_dir / "results.csv", index=False)
+    if png := plot_identification(summary["identification"], identified, out_dir):
+        summary["plots"] = {"identification": png}
     summary["status"] = "not_validated"
     summary["validation"] = {"passed": False, "reasons": [summary["identification"]["line"]],
                              "line": summary["identification"]["line"]}

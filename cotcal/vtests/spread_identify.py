@@ -150,3 +150,37 @@ def _line(out: dict[str, Any]) -> str:
             f"from {head}: η = {fit['intercept']:.1f} {fit['slope']:+.1f}·x, residual sd "
             f"{fit['residual_sd']:.2f} points" + (" — EXTRAPOLATED beyond the levels"
                                                   if out["extrapolated"] else ""))
+
+
+def plot(ident: dict[str, Any], runs: list[dict], out_dir) -> str | None:
+    """η of every identification run against the level, the line, the bench's η and the
+    identified value with its interval → ``spread_identification.png``."""
+    fit = ident.get("fit") or {}
+    if "slope" not in fit:
+        return None
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ok = [r for r in runs if r["labels"].get("check") == KIND and r.get("status") == "ok"]
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    ax.plot([r["labels"]["level"] for r in ok], [r["responses"][RESPONSE] for r in ok], "k.",
+            label=f"runs (n = {len(ok)})")
+    xs = np.linspace(*ident["search_range"], 50)
+    ax.plot(xs, fit["intercept"] + fit["slope"] * xs, "tab:green", lw=1.2, label="line")
+    ax.axhline(ident["target_pct"], color="0.5", ls="--", lw=1,
+               label=f"bench {ident['condition']}: {ident['target_pct']:g} %")
+    if ident.get("identified"):
+        lo, hi = fit["ci95"]
+        ax.axvspan(lo, hi, color="tab:green", alpha=0.15, label="95 % interval (Fieller)")
+        ax.axvline(ident["value"], color="tab:green", lw=1.5,
+                   label=f"identified {ident['value']:.4g}")
+    ax.set_xlabel(f"{ident['parameter']} (tests.spread)")
+    ax.set_ylabel("residues exposed η [%]")
+    ax.set_title(ident["line"][:90], fontsize=8)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out_dir / "spread_identification.png", dpi=110)
+    plt.close(fig)
+    return "spread_identification.png"
