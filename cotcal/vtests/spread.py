@@ -299,7 +299,8 @@ def modulus_check_applies(test: SpreadTest) -> bool:
 
 
 def check_runs(case: Case) -> list[CheckRuns]:
-    """The sensitivity variants and the stiff stalk of ``[tests.spread]``, each as its variant
+    """The sensitivity variants, the second values and the stiff stalk of ``[tests.spread]``,
+    each as its variant
     case (:func:`cotcal.config.case_with`; a bad override is a ConfigError naming the variant)."""
     from cotcal.config import case_with
 
@@ -307,18 +308,11 @@ def check_runs(case: Case) -> list[CheckRuns]:
     where = f"{case_path(case)}: tests.spread"
     by_name = {c.name: c for c in test.conditions}
     out = []
-    if test.sensitivity is not None:
-        sens = test.sensitivity
-        for v in sens.variants:
-            vcase = case_with(case, v.overrides, source=f"{where}.sensitivity variant `{v.name}`")
-            out.append(CheckRuns("sensitivity", v.name, v.name, vcase, by_name[sens.condition],
-                                 sens.replicates or test.replicates))
-    if test.second_value is not None:
-        alt = test.second_value
-        for v in alt.variants:
-            vcase = case_with(case, v.overrides, source=f"{where}.second_value variant `{v.name}`")
-            out.append(CheckRuns("second_value", v.name, v.name, vcase, by_name[alt.condition],
-                                 alt.replicates or test.replicates))
+    for kind, block in (("sensitivity", test.sensitivity), ("second_value", test.second_value)):
+        for v in block.variants if block is not None else ():
+            vcase = case_with(case, v.overrides, source=f"{where}.{kind} variant `{v.name}`")
+            out.append(CheckRuns(kind, v.name, v.name, vcase, by_name[block.condition],
+                                 block.replicates or test.replicates))
     if modulus_check_applies(test):
         mod = test.modulus_check
         scale = mod.stalk_youngs_modulus_scale
