@@ -274,3 +274,30 @@ def test_plots_bar_errors_are_the_ci_and_list_one_top_view_per_condition(case, t
     assert len(paths["top_views"]) == 12
     assert (tmp_path / paths["bar_chart"]).stat().st_size > 1000
     assert (tmp_path / paths["effects_chart"]).stat().st_size > 1000
+
+
+def test_the_report_says_what_was_identified_and_what_was_predicted(case):
+    from cotcal.vtests.spread_identify import identify
+    from cotcal.vtests.spread_mechanisms import mechanisms
+    from tests.unit.vtests.test_spread_identify import _runs
+
+    test = case.tests.spread
+    results = synthetic(test)
+    for r in results:
+        r["responses"].update(discharge_rate_kg_s=0.2, belt_layers_weighted=0.7)
+    summary = {"settings": {"stalk_youngs_modulus_pa": 1e7, "stalk_youngs_modulus_scale": 0.005,
+                            "visible_threshold": 0.5}, **spread_campaign.summarise(test, results)}
+    summary["identification"] = identify(case, _runs({0.2682: [99.0, 97.5], 0.2982: [94.1, 91.9],
+                                                      0.3282: [88.0, 91.2]}))
+    summary["mechanisms"] = mechanisms(test, results, 0.37)
+    rows = spread_campaign.report_rows(summary)
+    ident = rows["identification (the protocol's one machine unknown)"]
+    assert ident["result"].startswith("identified gate_hinge_height")
+    assert set(k for k in ident if k.startswith("level")) == {
+        "level 0.2682", "level 0.2982", "level 0.3282"}
+    assert "predicted conditions' mean relative error %" in rows
+    assert any(k.startswith("mechanism: frequency") for k in rows)
+    assert any(k.startswith("mechanism: baffle") for k in rows)
+    _, line = headline("spread", summary)
+    assert "identified gate_hinge_height" in line
+    assert "predicted (never refitted): test2, test3, test4" in line
