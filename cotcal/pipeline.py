@@ -111,7 +111,7 @@ class LocalExecutor:
         self.workers = max(1, workers)
 
     def map_unordered(self, fn, items):
-        gate = threading.BoundedSemaphore(self.workers)
+        gate = runner.ProcessGate(self.workers)
 
         def gated(item):
             runner.PROCESS_GATE.set(gate)  # this thread's context: the runner waits on it

@@ -20,6 +20,7 @@ import subprocess
 import tempfile
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -180,37 +181,97 @@ MPI_STARTUP_FAILURES = ("ompi_rte_init failed", "Unable to start a daemon", "ORT
 def _run_once(run_dir: Path, settings: RunnerSettings) -> RunRecord:
     argv = build_argv(settings)
     gate = PROCESS_GATE.get()
+    started = gate.started if gate is not None else _no_gate
     with gate if gate is not None else contextlib.nullcontext(), core_slots(settings.mpi_ranks):
         if STOP.is_set():  # stopped while this run waited for a core: start nothing
+            started()
             return RunRecord(None, 0.0, False, "interrupted before it started", "")
-        ran = _run_in_slot(run_dir, settings, argv)
+        ran = _run_in_slot(run_dir, settings, argv, started)
     # judged (log read and parsed) after the core is given back to the next run
     return ran if isinstance(ran, RunRecord) else judge_run(run_dir, *ran, settings.timeout_s)
+
+
+#: Longest wait of a thread handing its place on to the next run (:class:`ProcessGate`), s.
+HANDOFF_S = 0.05
+
+
+class ProcessGate:
+    """At most ``workers`` LIGGGHTS processes at once, each place handed straight on.
+
+    A thread whose process has exited gives its place to a thread waiting for one, then waits
+    (without the GIL) until that thread has started its process, for :data:`HANDOFF_S` at most.
+    Without the wait it would go on to judge and measure its run at once, holding the GIL, and
+    the woken thread could not start the next LIGGGHTS before that measurement ended or paused:
+    measured, a woken thread waited through the whole of a 12 ms Python-bound measurement
+    (median; the 5 ms switch interval does not reliably cut in). The thread that takes a place
+    calls :meth:`started` as soon as its process is running (or will not run).
+    """
+
+    def __init__(self, workers: int):
+        self._cond = threading.Condition(threading.Lock())
+        self._free = max(1, workers)
+        self._waiting = 0
+        self._starts = 0
+
+    def __enter__(self) -> ProcessGate:
+        with self._cond:
+            self._waiting += 1
+            try:
+                while self._free == 0:
+                    self._cond.wait()
+            finally:
+                self._waiting -= 1
+            self._free -= 1
+        return self
+
+    def started(self) -> None:
+        """The place taken is in use (or given up): a thread handing on need not wait longer."""
+        with self._cond:
+            self._starts += 1
+            self._cond.notify_all()
+
+    def __exit__(self, *exc) -> None:
+        with self._cond:
+            self._free += 1
+            if not self._waiting:
+                return
+            before = self._starts
+            self._cond.notify_all()
+            self._cond.wait_for(lambda: self._starts > before, HANDOFF_S)
 
 
 #: The executor's bound on LIGGGHTS processes at once, set on each of its threads
 #: (:class:`cotcal.pipeline.LocalExecutor` runs one thread more than processes, so that a finished
 #: run's measurement overlaps the next run instead of holding up its core).
-PROCESS_GATE: contextvars.ContextVar[threading.Semaphore | None] = contextvars.ContextVar(
+PROCESS_GATE: contextvars.ContextVar[ProcessGate | None] = contextvars.ContextVar(
     "cotcal_process_gate", default=None)
 
 
-def _run_in_slot(run_dir: Path, settings: RunnerSettings, argv: list[str]
-                 ) -> RunRecord | tuple[int | None, float, bool]:
+def _no_gate() -> None:
+    pass
+
+
+def _run_in_slot(run_dir: Path, settings: RunnerSettings, argv: list[str],
+                 started: Callable[[], None] = _no_gate) -> RunRecord | tuple[int | None, float, bool]:
     """Start LIGGGHTS and wait for it: ``(returncode, wall_s, timed_out)``, or a record if it
-    could not be started."""
+    could not be started. ``started()`` is called once the process runs (or cannot)."""
     # Wall time and the time-out start once the cores are ours, not while waiting for them.
     start = time.monotonic()
-    with open(run_dir / "stdout.txt", "wb") as out, open(run_dir / "stderr.txt", "wb") as err, \
-            tempfile.TemporaryDirectory(prefix="cotcal-mpi-") as session_tmp:
+    with contextlib.ExitStack() as stack:
         try:
-            proc = subprocess.Popen(
-                argv, cwd=run_dir, stdout=out, stderr=err, stdin=subprocess.DEVNULL,
-                start_new_session=True,  # Ctrl-C reaches cotcal only; cotcal stops the children
-                env=launch_env(settings, session_tmp),
-            )
-        except OSError as exc:
-            return RunRecord(None, 0.0, False, f"cannot start {argv[0]}: {exc.strerror}", "")
+            out = stack.enter_context(open(run_dir / "stdout.txt", "wb"))
+            err = stack.enter_context(open(run_dir / "stderr.txt", "wb"))
+            session_tmp = stack.enter_context(tempfile.TemporaryDirectory(prefix="cotcal-mpi-"))
+            try:
+                proc = subprocess.Popen(
+                    argv, cwd=run_dir, stdout=out, stderr=err, stdin=subprocess.DEVNULL,
+                    start_new_session=True,  # Ctrl-C reaches cotcal only; cotcal stops the children
+                    env=launch_env(settings, session_tmp),
+                )
+            except OSError as exc:
+                return RunRecord(None, 0.0, False, f"cannot start {argv[0]}: {exc.strerror}", "")
+        finally:
+            started()
         with _LIVE_LOCK:
             _LIVE.add(proc)
         try:

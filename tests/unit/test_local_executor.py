@@ -25,12 +25,13 @@ def test_processes_are_bounded_and_measurements_overlap_the_next_run(workers):
             with lock:
                 running[0] += 1
                 peak_running[0] = max(peak_running[0], running[0])
-                overlap[0] += measuring[0] > 0
+            gate.started()  # the runner's call once its LIGGGHTS runs
             time.sleep(0.04)
             with lock:
                 running[0] -= 1
         with lock:
             measuring[0] += 1
+            overlap[0] += running[0] > 0
         time.sleep(0.03)  # the measurement, after the core is given back
         with lock:
             measuring[0] -= 1
@@ -39,7 +40,33 @@ def test_processes_are_bounded_and_measurements_overlap_the_next_run(workers):
     items = list(range(4 * workers))
     assert sorted(LocalExecutor(workers).map_unordered(point, items)) == items
     assert peak_running[0] == workers
-    assert overlap[0] >= 1, "no run started while another point was being measured"
+    assert overlap[0] >= 1, "no run was running while another point was being measured"
+
+
+def test_the_next_run_starts_before_the_previous_one_is_measured():
+    """A measurement bound to Python holds the GIL: the thread that gives its place on waits
+    until the next run has started, instead of making it wait through (part of) the measurement."""
+    starts, ended, measured = {}, {}, {}
+
+    def point(item):
+        gate = runner.PROCESS_GATE.get()
+        with gate:
+            starts[item] = time.perf_counter()
+            gate.started()  # what the runner calls once LIGGGHTS runs
+            time.sleep(0.04)  # the run (longer than its measurement, as LIGGGHTS runs are)
+            ended[item] = time.perf_counter()
+        begin = time.perf_counter()
+        spins = 0
+        while time.perf_counter() < begin + 0.02:  # the measurement, never releasing the GIL
+            spins += 1
+        measured[item] = begin
+        return item
+
+    assert sorted(LocalExecutor(1).map_unordered(point, range(3))) == [0, 1, 2]
+    for k in (0, 1):
+        assert ended[k] <= starts[k + 1] <= measured[k], (
+            f"run {k + 1} started {1e3 * (starts[k + 1] - measured[k]):.2f} ms after run {k}'s "
+            "measurement began")
 
 
 def test_outside_an_executor_no_gate_is_set():
