@@ -19,10 +19,16 @@ in the current directory.
    strategy (seed 0 where affordable; BENCH_PAPER=0,1 adds cotton's), then the twin-recovery
    table (BENCH_TWINS=0 skips it; BENCH_CALIBRATION=0 skips the whole item);
 7. where cotcal's per-run time goes: milliseconds per run and stage on the worker thread (spawn,
-   the wait for LIGGGHTS, log parse, measurement and images, JSON writes), drop and repose;
+   the wait for LIGGGHTS, log parse, measurement and images, JSON writes), wall and CPU (thread
+   time), drop and repose (``python tests/bench/stages.py`` prints these rows alone, with the
+   functions of most own CPU);
 8. coverage of the sequential strategy's 90 % credible ranges on the fast tier (200 synthetic
    twins, `cotcal coverage`; table, intervals, rank histograms in ``bench-coverage/``;
    BENCH_COVERAGE=0 skips it).
+
+Every ratio row has CPU columns beside the wall-clock ones (``_cpu_ratio``: CPU of the process
+trees, ``_cpu_extra_ms_per_run``): on a machine shared with other work the wall ratios drift,
+the CPU ones much less.
 
 "Bare" LIGGGHTS is started with the same Open MPI singleton settings as cotcal's runner (the
 fair baseline); the default start-up is reported beside it (``*_default_mpi_*``).
@@ -35,6 +41,7 @@ import importlib
 import json
 import math
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -53,9 +60,9 @@ from cotcal.config import load_case, resolve_executable  # noqa: E402
 from cotcal.pipeline import LocalExecutor, run_points  # noqa: E402
 from cotcal.runner import SINGLETON_MPI_ENV, RunnerSettings  # noqa: E402
 from cotcal.vtests import drop  # noqa: E402
+from tests.bench.specs import CASE, drop_specs, repose_specs  # noqa: E402
 from tests.bench.stages import median_of, per_run_stages  # noqa: E402
 
-CASE = ROOT / "cases" / "cotton.toml"
 WIDTH = 34  # key column of the rows printed as they come
 
 
@@ -91,10 +98,13 @@ def bare_runs(deck_dirs: list[Path], exe: str, jobs: int, mpi_env: bool = True) 
     if not mpi_env:
         for key in SINGLETON_MPI_ENV:
             env.pop(key, None)
+    cpu = tree_cpu()
     start = time.perf_counter()
     subprocess.run(["xargs", "-P", str(jobs), "-I{}", "sh", "-c", script, "_", "{}"],
                    input="\n".join(str(d) for d in deck_dirs), text=True, check=True, env=env)
-    return time.perf_counter() - start
+    elapsed = time.perf_counter() - start
+    LAST_CPU[0] = tree_cpu() - cpu
+    return elapsed
 
 
 def write_decks(specs, where: Path) -> list[Path]:
@@ -108,12 +118,25 @@ def write_decks(specs, where: Path) -> list[Path]:
     return dirs
 
 
+def tree_cpu() -> float:
+    """CPU seconds so far of this process (every thread) and of its waited-for children."""
+    own, children = (resource.getrusage(who) for who in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN))
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+
+#: CPU seconds of the process tree (this process and its children) in the last timed call of
+#: :func:`bare_runs` or :func:`pipeline_time`: what the ratio rows' ``_cpu`` columns compare.
+LAST_CPU = [0.0]
+
+
 def pipeline_time(specs, exe: str, jobs: int) -> float:
     with tempfile.TemporaryDirectory() as tmp:
+        cpu = tree_cpu()
         start = time.perf_counter()
         batch = run_points(specs, Path(tmp), RunnerSettings(exe), executor=LocalExecutor(jobs),
                            progress=False)
         elapsed = time.perf_counter() - start
+        LAST_CPU[0] = tree_cpu() - cpu
         assert batch.n_failed == 0, [r["reason"] for r in batch.results]
     return elapsed
 
@@ -128,21 +151,34 @@ def best_of(n: int, fn) -> float:
 PAIRS = int(os.environ.get("BENCH_PAIRS", "7"))
 
 
-def paired(rows: Rows, key: str, bare, cotcal, pairs: int = PAIRS) -> None:
+def paired(rows: Rows, key: str, bare, cotcal, runs: int, pairs: int = PAIRS) -> None:
     """Rows ``key_bare_s``, ``key_cotcal_s`` (medians) and ``key_ratio`` (median of the pair
-    ratios cotcal/bare, with ``key_ratio_range``) from alternating runs of the two callables."""
+    ratios cotcal/bare, with ``key_ratio_range``) from alternating runs of the two callables.
+
+    CPU beside the wall time, which another load on the machine inflates: ``key_cpu_ratio``,
+    the median pair ratio of the CPU of the process trees (cotcal: its process and children;
+    bare: xargs, sh and LIGGGHTS), and ``key_cpu_extra_ms_per_run``, cotcal's extra CPU per run
+    (median over the pairs; ``runs`` runs a call).
+    """
+    def timed(fn):
+        wall = fn()
+        return wall, LAST_CPU[0]
+
     bare(), cotcal()  # warm-up: imports, page cache
     a, b = [], []
     for i in range(pairs):
         if i % 2:
-            b.append(cotcal()), a.append(bare())
+            b.append(timed(cotcal)), a.append(timed(bare))
         else:
-            a.append(bare()), b.append(cotcal())
-    ratios = [y / x for x, y in zip(a, b, strict=True)]
-    rows[f"{key}_bare_s"] = round(statistics.median(a), 3)
-    rows[f"{key}_cotcal_s"] = round(statistics.median(b), 3)
+            a.append(timed(bare)), b.append(timed(cotcal))
+    ratios = [y[0] / x[0] for x, y in zip(a, b, strict=True)]
+    rows[f"{key}_bare_s"] = round(statistics.median(x[0] for x in a), 3)
+    rows[f"{key}_cotcal_s"] = round(statistics.median(y[0] for y in b), 3)
     rows[f"{key}_ratio"] = round(statistics.median(ratios), 3)
     rows[f"{key}_ratio_range"] = [round(min(ratios), 3), round(max(ratios), 3)]
+    rows[f"{key}_cpu_ratio"] = round(statistics.median(y[1] / x[1] for x, y in zip(a, b, strict=True)), 3)
+    rows[f"{key}_cpu_extra_ms_per_run"] = round(
+        1e3 * statistics.median(y[1] - x[1] for x, y in zip(a, b, strict=True)) / runs, 2)
 
 
 def _peer_reader():
@@ -364,20 +400,18 @@ def coverage_fast_tier(out: dict | None = None, where: Path = Path("bench-covera
 def main() -> None:
     exe = resolve_executable()
     case = load_case(CASE)
-    setup = case.tests.drop.setups[1]
-    values = [0.27, 0.28, 0.29, 0.30, 0.31, 0.32, 0.33, 0.34]
-    specs = [drop.make_point(case, setup, e, "bench") for e in values]
+    specs = drop_specs(case)
     report = Rows()
     report["cores"] = os.cpu_count()
 
     with tempfile.TemporaryDirectory() as tmp:
         one = write_decks(specs[:1], Path(tmp) / "one")
         report["one_run_bare_default_mpi_s"] = round(best_of(3, lambda: bare_runs(one, exe, 1, False)), 3)
-        paired(report, "one_run", lambda: bare_runs(one, exe, 1), lambda: pipeline_time(specs[:1], exe, 1))
+        paired(report, "one_run", lambda: bare_runs(one, exe, 1), lambda: pipeline_time(specs[:1], exe, 1), 1)
         dirs = write_decks(specs, Path(tmp) / "eight")
         for jobs in (1, 2):
             paired(report, f"8_jobs{jobs}", lambda j=jobs: bare_runs(dirs, exe, j),
-                   lambda j=jobs: pipeline_time(specs, exe, j))
+                   lambda j=jobs: pipeline_time(specs, exe, j), len(specs))
     report["speedup_2_jobs"] = round(report["8_jobs1_cotcal_s"] / report["8_jobs2_cotcal_s"], 3)
     report["speedup_2_jobs_bare"] = round(report["8_jobs1_bare_s"] / report["8_jobs2_bare_s"], 3)
 
@@ -403,21 +437,15 @@ def main() -> None:
 
     # heavier points: 12 repose runs (funnel, 12 cohesive spheres, settle loop, heap silhouettes,
     # audit PNG): the per-run ratio of issue #14 (target ≤ 1.05), serial and on 2 jobs
-    from cotcal.vtests import repose
-
-    params = {"restitution": 0.4, "rolling_friction": 0.16, "static_friction": 0.88,
-              "cohesion_energy_density": 1000.0}
-    rspecs = [repose.make_point(case, params, phase="bench", replicate=r) for r in range(12)]
-    audit_off = [repose.make_point(load_case(CASE, ["tests.repose.audit_images=false"]), params,
-                                   phase="bench", replicate=r) for r in range(12)]
+    rspecs, audit_off = repose_specs(), repose_specs(audit=False)
     with tempfile.TemporaryDirectory() as tmp:
         dirs = write_decks(rspecs, Path(tmp))
         report["repose12_bare_default_mpi_jobs2_s"] = round(best_of(3, lambda: bare_runs(dirs, exe, 2, False)), 3)
         for jobs in (1, 2):
             paired(report, f"repose12_jobs{jobs}", lambda j=jobs: bare_runs(dirs, exe, j),
-                   lambda j=jobs: pipeline_time(rspecs, exe, j))
+                   lambda j=jobs: pipeline_time(rspecs, exe, j), len(rspecs))
         paired(report, "repose12_no_audit_jobs1", lambda: bare_runs(dirs, exe, 1),
-               lambda: pipeline_time(audit_off, exe, 1))
+               lambda: pipeline_time(audit_off, exe, 1), len(audit_off))
     # where the per-run time goes, stage by stage on the worker thread (median of 3 batches)
     stages = report.nest("per_run_ms")
     for label, batch in (("drop", specs), ("repose", rspecs), ("repose_no_audit", audit_off)):
