@@ -326,9 +326,21 @@ def thermo_problem(log) -> str:
 
     With ``boundary f`` LIGGGHTS deletes particles that leave the domain without any error
     (exit 0), so the ``Atoms`` column is compared with its maximum (insertion only adds).
+    A repose log holds ~60 short runs: every value is checked at once, and the run-by-run loop
+    (which names the first problem) runs only when one is found.
     """
     import numpy as np
 
+    columns = [values for run in log.runs for values in run.values()]
+    if not columns or np.isfinite(np.concatenate(columns)).all():
+        atoms = [run["Atoms"] for run in log.runs if len(run.get("Atoms", ())) > 0]
+        if not atoms:
+            return ""
+        counts = np.array([len(a) for a in atoms])
+        ends = np.cumsum(counts)
+        flat = np.concatenate(atoms)
+        if not (flat[ends - 1] < np.maximum.reduceat(flat, ends - counts)).any():
+            return ""
     for run in log.runs:
         for name, values in run.items():
             if not np.all(np.isfinite(values)):
@@ -349,9 +361,10 @@ def judge_run(run_dir: Path, returncode: int | None, wall: float, timed_out: boo
     stderr_text = (run_dir / "stderr.txt").read_text(errors="replace")
     log = parse_log(log_text or stdout_text)
     # Rank-local errors reach only stdout (not the log) under MPI_Abort.
-    errors = list(log.errors) + [
-        line for line in stdout_text.splitlines() if line.startswith("ERROR") and line not in log.errors
-    ]
+    errors = list(log.errors)
+    if "ERROR" in stdout_text:
+        errors += [line for line in stdout_text.splitlines()
+                   if line.startswith("ERROR") and line not in log.errors]
     log_tail = tail(log_text or stdout_text)
     if stderr_text.strip():
         log_tail += "\n--- stderr ---\n" + tail(stderr_text, 8)

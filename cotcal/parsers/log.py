@@ -34,9 +34,9 @@ def parse_log(text: str) -> LogData:
     rows: list[list[float]] = []
 
     def close_run() -> None:
-        if header is not None and rows:
-            width = len(header)
-            table = np.array([r for r in rows if len(r) == width], float)
+        table = [r for r in rows if len(r) == len(header)] if header is not None else []
+        if table:  # a run none of whose rows has the header's width has no table
+            table = np.array(table, float)
             runs.append({name: table[:, i] for i, name in enumerate(header)})
 
     for line in text.splitlines():

@@ -22,13 +22,25 @@ BLOWUP_SPEED = 20.0
 
 def _status(log_text: str) -> tuple[int | None, dict[str, float]]:
     inserted, status = None, {}
-    for line in log_text.splitlines():
+    for line in [line for line in log_text.splitlines() if line.startswith("COTCAL_")]:
         if line.startswith("COTCAL_INSERTED"):
             inserted = int(float(line.split()[1]))
         elif line.startswith("COTCAL_STATUS"):
             parts = line.split()[1:]
             status = {parts[i]: float(parts[i + 1]) for i in range(0, len(parts) - 1, 2)}
     return inserted, status
+
+
+def _peak_speed(log: LogData) -> float:
+    """The largest ``vmax`` of all thermo runs (0 if none): one reduction over the ~60 runs of a
+    settle loop; the run-by-run maximum where a NaN makes the two differ."""
+    speeds = [run["vmax"] for run in log.runs if "vmax" in run and len(run["vmax"])]
+    if not speeds:
+        return 0.0
+    flat = np.concatenate(speeds)
+    if not np.isnan(flat).any():
+        return float(flat.max())
+    return max(float(np.nanmax(v)) for v in speeds)
 
 
 def measure(run_dir: Path, options: dict, log: LogData | None = None) -> tuple[dict[str, float], list[str]]:
@@ -50,8 +62,7 @@ def measure(run_dir: Path, options: dict, log: LogData | None = None) -> tuple[d
             f"only {inserted} of {expected} particles were inserted (region too small, or "
             "pour_interval too short for the previous particle to leave the insertion region)")
     # thermo column of c_vmax is "vmax"; an empty domain reports -1e20
-    peak = max((float(np.nanmax(run["vmax"])) for run in log.runs if "vmax" in run
-                and len(run["vmax"])), default=0.0)
+    peak = _peak_speed(log)
     atoms = int(status.get("atoms", -1))
     if atoms < inserted:
         raise MeasurementError(
