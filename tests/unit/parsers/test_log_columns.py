@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import re
+
+import numpy as np
 import pytest
 
 from cotcal.errors import ParseError
@@ -81,3 +84,57 @@ def test_lost_particles_and_nan_are_failures(tmp_path):
     assert not record.completed and "diverged" in record.reason
     (run_dir / "log.liggghts").write_text(body.format(atoms=19, ke=0.2))
     assert judge_run(run_dir, 0, 1.0, False, 10).completed
+
+
+def _slow_columns(text: str) -> dict:
+    from cotcal.parsers import columns
+
+    saved, columns._FAST_MIN_CHARS = columns._FAST_MIN_CHARS, float("inf")
+    try:
+        return parse_columns(text, "x.txt")
+    finally:
+        columns._FAST_MIN_CHARS = saved
+
+
+@pytest.mark.parametrize("digits", ["repr", ".15g", ".8g"])
+def test_large_bodies_read_through_pandas_give_the_same_arrays(digits):
+    """A drop trajectory (~2000 rows) goes through pandas' C parser: the same bits as
+    np.loadtxt, whatever the digits written."""
+    from cotcal.parsers import columns
+
+    rng = np.random.default_rng(len(digits))
+    values = rng.random((3000, 3)) * 10.0 ** rng.integers(-9, 3, (3000, 3)) * rng.choice([-1, 1], (3000, 3))
+    fmt = repr if digits == "repr" else (lambda v: format(v, digits))
+    text = "t gap vz\n" + "\n".join(" ".join(fmt(float(v)) for v in row) for row in values) + "\n"
+    assert columns._columns_fast(text, ["t", "gap", "vz"]) is not None  # the fast path is taken
+    fast, slow = parse_columns(text, "x.txt"), _slow_columns(text)
+    for name in ("t", "gap", "vz"):
+        np.testing.assert_array_equal(fast[name], slow[name])
+        assert fast[name].dtype == np.float64
+
+
+@pytest.mark.parametrize("damage", ["truncated", "non-numeric", "blank", "comment", "extra", "nan"])
+def test_large_bodies_that_are_not_plain_take_the_line_filter(damage):
+    rows = [f"{i * 1e-4:.12g} {0.3 - i * 1e-5:.15g} {-i * 1e-3:.15g}" for i in range(4000)]
+    if damage == "truncated":
+        rows[-1] = rows[-1].rsplit(" ", 1)[0]
+    elif damage == "non-numeric":
+        rows[10] = "1 x 2"
+    elif damage == "blank":
+        rows.insert(5, "   ")
+    elif damage == "comment":
+        rows.insert(5, "# restart")
+    elif damage == "extra":
+        rows[7] += " 4"
+    else:
+        rows[3] = "nan 1 2"
+    text = "t gap vz\n" + "\n".join(rows) + "\n"
+    try:
+        want = _slow_columns(text)
+    except ParseError as err:
+        with pytest.raises(ParseError, match=re.escape(str(err))):
+            parse_columns(text, "x.txt")
+        return
+    got = parse_columns(text, "x.txt")
+    for name in want:
+        np.testing.assert_array_equal(got[name], want[name])
