@@ -57,7 +57,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cotcal.analysis.heap_fit import ViewProfile, check_flank, combine, split_and_fit
-from cotcal.analysis.heap_silhouette import upper_envelope
+from cotcal.analysis.heap_silhouette import upper_envelopes
 from cotcal.errors import ConfigError, MeasurementError
 
 __all__ = ["ReposeResult", "repose_angle", "synthetic_heap"]
@@ -221,11 +221,12 @@ def repose_angle(
     per_view: list[dict] = []
     profiles: list[ViewProfile] = []
     heights = []
-    for k in range(n_views):
-        azimuth = 180.0 * k / n_views
-        theta = math.radians(azimuth)
-        u = x * math.cos(theta) + y * math.sin(theta)
-        grid, top = upper_envelope(u, z, r, du)
+    azimuths = [180.0 * k / n_views for k in range(n_views)]
+    thetas = [math.radians(a) for a in azimuths]
+    # every view's image coordinate, element by element as x * cos + y * sin of that view
+    us = x * np.array([math.cos(t) for t in thetas])[:, None] + y * np.array([math.sin(t) for t in thetas])[:, None]
+    envelopes = upper_envelopes(us, z, r, du)
+    for azimuth, u, (grid, top) in zip(azimuths, us, envelopes, strict=True):
         numbers, pieces = split_and_fit(
             grid, top, base, lo, hi, f"view {azimuth:g} deg", warnings, bridge=bridge
         )

@@ -120,8 +120,9 @@ def fit_flank(u, top, in_band, side, band, iterations: int = 5):
         if fit is None or fit[0] == 0:
             break
         u_edges = (band - fit[1]) / fit[0]
-        new_mask = side & (u >= u_edges.min()) & (u <= u_edges.max())
-        if np.array_equal(new_mask, mask):
+        lo_edge, hi_edge = (u_edges[0], u_edges[1]) if u_edges[0] <= u_edges[1] else (u_edges[1], u_edges[0])
+        new_mask = side & (u >= lo_edge) & (u <= hi_edge)
+        if not (new_mask ^ mask).any():  # np.array_equal, without its checks
             break
         new_fit, new_rms = fit_side(u, top, new_mask)
         if new_fit is None:
@@ -277,7 +278,7 @@ def split_and_fit(u, top, base, lo, hi, label, warnings, bridge: float | None = 
     a dict of the per-view numbers plus the pieces of a :class:`ViewProfile`.
     """
     inside = np.isfinite(top)
-    apex = int(np.nanargmax(top))
+    apex = int(np.argmax(np.where(inside, top, -np.inf)))  # np.nanargmax, without its copies
     # Keep the run of covered columns around the apex (drop stray particles).
     gaps = np.flatnonzero(~inside)
     left_gaps = gaps[gaps < apex]
@@ -294,9 +295,10 @@ def split_and_fit(u, top, base, lo, hi, label, warnings, bridge: float | None = 
         fitted = bridge_dips(u, np.where(heap, top, np.nan), bridge)
     idx = np.arange(top.size)
 
+    lo_band, hi_band = float(band[0]), float(band[1])
+
     def fit_side(heights, side):
-        with np.errstate(invalid="ignore"):
-            in_band = heap & (heights >= band[0]) & (heights <= band[1])
+        in_band = heap & (heights >= lo_band) & (heights <= hi_band)  # False at NaN, no warning
         return fit_flank(u, heights, in_band & side, heap & side, band)
 
     fits = {}

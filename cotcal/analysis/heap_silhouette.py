@@ -50,3 +50,48 @@ def upper_envelope(u: np.ndarray, z: np.ndarray, r: np.ndarray, du: float):
     np.maximum.at(top, cols, h)
     top[~np.isfinite(top)] = np.nan
     return grid, top
+
+
+def upper_envelopes(u: np.ndarray, z: np.ndarray, r: np.ndarray, du: float):
+    """:func:`upper_envelope` of the same discs in several views at once: the same arrays.
+
+    ``u`` is ``(n_views, n)``: row ``k`` the discs' image coordinate in view ``k`` (``z`` and
+    ``r`` are shared). One pass over all views instead of one per view (~25 numpy calls each);
+    the arithmetic per element is that of :func:`upper_envelope`, and the maximum per column
+    does not depend on order, so every ``(grid, top)`` is bit for bit the one view's.
+
+    Returns
+    -------
+    list of (grid, top)
+        One pair per view, as :func:`upper_envelope` returns it.
+    """
+    n_views, n = u.shape
+    lo = np.min(u - r, axis=1)
+    n_col = np.ceil((np.max(u + r, axis=1) - lo) / du).astype(np.int64) + 1
+    offset = np.cumsum(n_col) - n_col
+    local = np.arange(int(n_col.sum())) - np.repeat(offset, n_col)
+    grid = np.repeat(lo, n_col) + (local + 0.5) * du
+    lo_ = lo[:, None]
+    j0 = np.ceil((u - r - lo_) / du - 0.5).astype(np.int64)
+    j1 = np.floor((u + r - lo_) / du - 0.5).astype(np.int64)
+    last = (n_col - 1)[:, None]
+    j0 = np.clip(j0, 0, last)
+    j1 = np.clip(j1, -1, last)
+    counts = np.maximum(j1 - j0 + 1, 0)
+    tiny = counts == 0
+    if tiny.any():
+        centre_col = np.clip(np.floor((u - lo_) / du).astype(np.int64), 0, last)
+        j0 = np.where(tiny, centre_col, j0)
+        counts = np.where(tiny, 1, counts)
+    j0 = (j0 + offset[:, None]).ravel()  # columns of all views in one row
+    counts = counts.ravel()
+    owner = np.repeat(np.arange(n_views * n), counts)
+    starts = np.cumsum(counts) - counts
+    cols = j0[owner] + (np.arange(owner.size) - starts[owner])
+    disc = owner % n
+    d = grid[cols] - u.ravel()[owner]
+    h = z[disc] + np.sqrt(np.maximum(r[disc] ** 2 - d**2, 0.0))
+    top = np.full(grid.size, -np.inf)
+    np.maximum.at(top, cols, h)
+    top[~np.isfinite(top)] = np.nan
+    return [(grid[o : o + c], top[o : o + c]) for o, c in zip(offset.tolist(), n_col.tolist(), strict=True)]

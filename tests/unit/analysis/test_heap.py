@@ -177,3 +177,37 @@ def test_fast_audit_draws_every_view_and_the_red_flank_lines(tmp_path):
         cols = slice((k % 2) * 300, (k % 2 + 1) * 300)
         assert red[rows, cols].sum() > 50 and grey[rows, cols].sum() > 1000
     assert red[26 + 220:, 300:].sum() == 0
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_all_views_in_one_pass_give_each_views_envelope_bit_for_bit(seed):
+    from cotcal.analysis.heap_silhouette import upper_envelopes
+
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 300))
+    x, y = rng.normal(0.0, 0.05, n), rng.normal(0.0, 0.05, n)
+    z = rng.random(n) * 0.1
+    # radii from below a column width (a disc marks only the column of its centre) up
+    r = rng.choice([0.0005, 0.002, 0.004], n) * rng.uniform(0.5, 1.5, n)
+    du = float(rng.choice([0.0004, 0.001, 0.003]))
+    thetas = np.radians(180.0 * np.arange(8) / 8)
+    us = x * np.cos(thetas)[:, None] + y * np.sin(thetas)[:, None]
+    for u, (grid, top) in zip(us, upper_envelopes(us, z, r, du), strict=True):
+        want_grid, want_top = upper_envelope(u, z, r, du)
+        np.testing.assert_array_equal(grid, want_grid)
+        np.testing.assert_array_equal(top, want_top)
+
+
+@pytest.mark.parametrize("angle", [28.0, 40.0, 55.0])
+def test_repose_angle_is_the_view_by_view_measurement(angle):
+    """The batched views against one view at a time (x cos + y sin, envelope, fits)."""
+    from cotcal.analysis.heap_fit import split_and_fit
+
+    x, y, z, r = synthetic_heap(angle, height=0.04, radius=R, noise=0.0004, seed=3)
+    res = repose_angle(x, y, z, r, base_z=0.0, n_views=8)
+    du = max(float(r.min()) / 10.0, (max(np.ptp(x), np.ptp(y)) + 2 * r.max()) * math.sqrt(2) / 50_000)
+    for k, view in enumerate(res.per_view):
+        theta = math.radians(180.0 * k / 8)
+        grid, top = upper_envelope(x * math.cos(theta) + y * math.sin(theta), z, r, du)
+        numbers, _ = split_and_fit(grid, top, 0.0, 0.2, 0.8, "v", [], bridge=4.0 * float(np.median(r)))
+        assert (view["left_deg"], view["right_deg"]) == (numbers["left_deg"], numbers["right_deg"])
