@@ -81,8 +81,9 @@ def write_json_atomic(path: Path, payload: Any) -> None:
     """
     path = Path(path)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.{threading.get_ident()}.tmp")
+    text = json.dumps(_clean(payload), indent=2)  # one write: json.dump writes chunk by chunk
     with open(tmp, "w") as handle:
-        json.dump(_clean(payload), handle, indent=2)
+        handle.write(text)
     os.replace(tmp, path)
 
 
