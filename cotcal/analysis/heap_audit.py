@@ -195,9 +195,12 @@ def draw_repose_audit(
         def px(u, z, cu=cu, cz=cz, scale=scale):
             return cu + scale * np.asarray(u), cz - scale * np.asarray(z)
 
-        for u, z, r in prof.discs:
-            pu, pz = px(u, z)
-            draw.ellipse((pu - scale * r, pz - scale * r, pu + scale * r, pz + scale * r), fill=ink["disc"])
+        # every disc's pixel box at once (the same floats as disc by disc), then one call per disc
+        du_, dz_ = px(prof.discs[:, 0], prof.discs[:, 1])
+        dr_ = scale * prof.discs[:, 2]
+        for box in zip((du_ - dr_).tolist(), (dz_ - dr_).tolist(), (du_ + dr_).tolist(),
+                       (dz_ + dr_).tolist(), strict=True):
+            draw.ellipse(box, fill=ink["disc"])
         _, ph = px(0.0, prof.base)
         draw.line((x0, ph, x0 + width, ph), fill=ink["black"])
         # dashed and dotted lines as one batch of pixels each (a call per dash cost ~2 ms an image)
