@@ -9,6 +9,7 @@ Each point lives in ``OUT/runs/<point_id>/`` where ``point_id`` is a hash of its
 from __future__ import annotations
 
 import fcntl
+import functools
 import hashlib
 import json
 import math
@@ -47,8 +48,10 @@ class PointSpec:
     output_options: dict[str, Any] = field(default_factory=dict)
     measure_version: int = 1
 
-    @property
+    @functools.cached_property
     def point_id(self) -> str:
+        # cached: a batch asks for it ~7 times a run (a repose point's 26 kB of files: 30 µs a
+        # hash); the fields are never changed once the spec is made
         digest = hashlib.sha1()
         digest.update(self.test.encode())
         if self.measure_version != 1:
