@@ -21,7 +21,7 @@ in the current directory.
 7. where cotcal's per-run time goes: milliseconds per run and stage on the worker thread (spawn,
    the wait for LIGGGHTS, log parse, measurement and images, JSON writes), wall and CPU (thread
    time), drop and repose (``python tests/bench/stages.py`` prints these rows alone, with the
-   functions of most own CPU);
+   functions of most own CPU), and on one job the time from a LIGGGHTS exit to the next spawn;
 8. coverage of the sequential strategy's 90 % credible ranges on the fast tier (200 synthetic
    twins, `cotcal coverage`; table, intervals, rank histograms in ``bench-coverage/``;
    BENCH_COVERAGE=0 skips it).
@@ -61,7 +61,7 @@ from cotcal.pipeline import LocalExecutor, run_points  # noqa: E402
 from cotcal.runner import SINGLETON_MPI_ENV, RunnerSettings  # noqa: E402
 from cotcal.vtests import drop  # noqa: E402
 from tests.bench.specs import CASE, drop_specs, repose_specs  # noqa: E402
-from tests.bench.stages import median_of, per_run_stages  # noqa: E402
+from tests.bench.stages import handoff_gaps, median_of, per_run_stages  # noqa: E402
 
 WIDTH = 34  # key column of the rows printed as they come
 
@@ -450,6 +450,10 @@ def main() -> None:
     stages = report.nest("per_run_ms")
     for label, batch in (("drop", specs), ("repose", rspecs), ("repose_no_audit", audit_off)):
         stages[label] = median_of([per_run_stages(batch, exe) for _ in range(3)])
+    # the critical path between two runs on one job: from a LIGGGHTS exit to the next spawn
+    handoff = report.nest("handoff_jobs1")
+    for label, batch in (("drop", specs), ("repose", rspecs)):
+        handoff[label] = handoff_gaps(batch, exe)
     dump_throughput(report.nest("dump"))
     if os.environ.get("BENCH_COVERAGE", "1") != "0":
         coverage_fast_tier(report.nest("coverage"))

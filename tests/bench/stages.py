@@ -132,6 +132,46 @@ def per_run_stages(specs, exe: str, profile: cProfile.Profile | None = None) -> 
     return out
 
 
+def handoff_gaps(specs, exe: str, jobs: int = 1) -> dict[str, float]:
+    """Milliseconds from one LIGGGHTS exit to the next LIGGGHTS spawn in a batch through
+    :class:`~cotcal.pipeline.LocalExecutor` (``jobs`` 1: the time a core has no LIGGGHTS, the
+    critical path between runs), and of the ``Popen`` call itself; medians over the batch.
+
+    The next run is prepared while the last one runs: what remains is its thread's wake-up and
+    start. A thread that must wait for the GIL while the previous run is measured shows here."""
+    from cotcal.pipeline import LocalExecutor
+
+    events: list[tuple[str, float]] = []
+    lock = threading.Lock()
+
+    class MarkedPopen(subprocess.Popen):
+        def __init__(self, *args, **kwargs):
+            start = time.perf_counter()
+            super().__init__(*args, **kwargs)
+            with lock:
+                events.append(("spawn", start))
+                events.append(("popen", time.perf_counter() - start))
+
+    def wait_marked(proc, timeout_s):
+        try:
+            return wait(proc, timeout_s)
+        finally:
+            with lock:
+                events.append(("exit", time.perf_counter()))
+
+    wait = runner._wait_or_kill
+    with contextlib.ExitStack() as stack, tempfile.TemporaryDirectory() as tmp:
+        stack.enter_context(_patched(runner.subprocess, "Popen", MarkedPopen))
+        stack.enter_context(_patched(runner, "_wait_or_kill", wait_marked))
+        run_points(specs, Path(tmp), RunnerSettings(exe), executor=LocalExecutor(jobs), progress=False)
+    exits = sorted(t for kind, t in events if kind == "exit")
+    spawns = sorted(t for kind, t in events if kind == "spawn")
+    gaps = [min(s for s in spawns if s > e) - e for e in exits if any(s > e for s in spawns)]
+    popen = [t for kind, t in events if kind == "popen"]
+    return {"exit_to_next_spawn_ms": round(1e3 * statistics.median(gaps), 2) if gaps else None,
+            "popen_ms": round(1e3 * statistics.median(popen), 2)}
+
+
 def bare_children_cpu_ms(deck_dirs: list[Path], run_bare) -> float:
     """CPU per run of the bare runs' processes (xargs, sh, LIGGGHTS): ``run_bare()`` runs them."""
     start = _cpu(resource.RUSAGE_CHILDREN)
@@ -175,6 +215,7 @@ def main() -> None:
         profile = cProfile.Profile()
         per_run_stages(batch, exe, profile)
         report[label]["top_own_cpu"] = top_functions(profile, len(batch))
+        report[label]["handoff"] = handoff_gaps(batch, exe)
         print(label, json.dumps(report[label], indent=1), flush=True)
 
 
