@@ -182,11 +182,17 @@ def _run_once(run_dir: Path, settings: RunnerSettings) -> RunRecord:
     argv = build_argv(settings)
     gate = PROCESS_GATE.get()
     started = gate.started if gate is not None else _no_gate
-    with gate if gate is not None else contextlib.nullcontext(), core_slots(settings.mpi_ranks):
-        if STOP.is_set():  # stopped while this run waited for a core: start nothing
-            started()
-            return RunRecord(None, 0.0, False, "interrupted before it started", "")
-        ran = _run_in_slot(run_dir, settings, argv, started)
+    with contextlib.ExitStack() as files:
+        # made before the wait for a core, so that the wait ends in the spawn; closed (and the
+        # MPI session directory removed) after the core is given back
+        out = files.enter_context(open(run_dir / "stdout.txt", "wb"))
+        err = files.enter_context(open(run_dir / "stderr.txt", "wb"))
+        env = launch_env(settings, files.enter_context(tempfile.TemporaryDirectory(prefix="cotcal-mpi-")))
+        with gate if gate is not None else contextlib.nullcontext(), core_slots(settings.mpi_ranks):
+            if STOP.is_set():  # stopped while this run waited for a core: start nothing
+                started()
+                return RunRecord(None, 0.0, False, "interrupted before it started", "")
+            ran = _run_in_slot(run_dir, argv, (out, err, env), settings.timeout_s, started)
     # judged (log read and parsed) after the core is given back to the next run
     return ran if isinstance(ran, RunRecord) else judge_run(run_dir, *ran, settings.timeout_s)
 
@@ -251,34 +257,31 @@ def _no_gate() -> None:
     pass
 
 
-def _run_in_slot(run_dir: Path, settings: RunnerSettings, argv: list[str],
+def _run_in_slot(run_dir: Path, argv: list[str], io: tuple, timeout_s: float,
                  started: Callable[[], None] = _no_gate) -> RunRecord | tuple[int | None, float, bool]:
-    """Start LIGGGHTS and wait for it: ``(returncode, wall_s, timed_out)``, or a record if it
-    could not be started. ``started()`` is called once the process runs (or cannot)."""
+    """Start LIGGGHTS with ``io = (stdout file, stderr file, environment)`` and wait for it:
+    ``(returncode, wall_s, timed_out)``, or a record if it could not be started. ``started()``
+    is called once the process runs (or cannot)."""
+    out, err, env = io
     # Wall time and the time-out start once the cores are ours, not while waiting for them.
     start = time.monotonic()
-    with contextlib.ExitStack() as stack:
-        try:
-            out = stack.enter_context(open(run_dir / "stdout.txt", "wb"))
-            err = stack.enter_context(open(run_dir / "stderr.txt", "wb"))
-            session_tmp = stack.enter_context(tempfile.TemporaryDirectory(prefix="cotcal-mpi-"))
-            try:
-                proc = subprocess.Popen(
-                    argv, cwd=run_dir, stdout=out, stderr=err, stdin=subprocess.DEVNULL,
-                    start_new_session=True,  # Ctrl-C reaches cotcal only; cotcal stops the children
-                    env=launch_env(settings, session_tmp),
-                )
-            except OSError as exc:
-                return RunRecord(None, 0.0, False, f"cannot start {argv[0]}: {exc.strerror}", "")
-        finally:
-            started()
+    try:
+        proc = subprocess.Popen(
+            argv, cwd=run_dir, stdout=out, stderr=err, stdin=subprocess.DEVNULL,
+            start_new_session=True,  # Ctrl-C reaches cotcal only; cotcal stops the children
+            env=env,
+        )
+    except OSError as exc:
+        return RunRecord(None, 0.0, False, f"cannot start {argv[0]}: {exc.strerror}", "")
+    finally:
+        started()
+    with _LIVE_LOCK:
+        _LIVE.add(proc)
+    try:
+        timed_out = _wait_or_kill(proc, timeout_s)
+    finally:
         with _LIVE_LOCK:
-            _LIVE.add(proc)
-        try:
-            timed_out = _wait_or_kill(proc, settings.timeout_s)
-        finally:
-            with _LIVE_LOCK:
-                _LIVE.discard(proc)
+            _LIVE.discard(proc)
     return proc.returncode, time.monotonic() - start, timed_out
 
 
