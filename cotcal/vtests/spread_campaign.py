@@ -201,11 +201,12 @@ def _not_identified(summary: dict, identified: list[dict], out_dir: Path) -> dic
         summary["plots"] = {"identification": png}
     summary["status"] = "not_validated"
     summary["validation"] = {"passed": False, "reasons": [summary["identification"]["line"]],
-                             "line": summary["identification"]["line"]}
+                             "line": "no condition was predicted (the protocol stops here)"}
+    ok = [r for r in identified if r.get("status") == "ok"]
     summary["runs"] = {"total": len(identified), "failed": summary["identification"][
-        "runs_failed"]}
+        "runs_failed"], "liggghts_wall_s": round(sum(r.get("wall_s") or 0 for r in ok), 1)}
     summary["report_rows"] = {"status": "not_validated",
-                              "identification": summary["identification"]["line"]}
+                              **_identification_rows(summary["identification"])}
     write_json_atomic(out_dir / "summary.json", summary)
     return summary
 
@@ -308,10 +309,8 @@ def _num(value: float, fmt: str = ".2f") -> str:
     return f"{value:{fmt}}" if isinstance(value, (int, float)) and math.isfinite(value) else "—"
 
 
-def report_rows(summary: dict) -> dict[str, Any]:
-    """Quantity → value lines for ``cotcal report`` (dict values render as small tables)."""
-    rows: dict[str, Any] = {"status": summary.get("status", "?")}
-    ident = summary.get("identification")
+def _identification_rows(ident: dict | None) -> dict[str, Any]:
+    rows: dict[str, Any] = {}
     if ident and ident.get("skipped"):
         rows["identification (the protocol's one machine unknown)"] = ident["line"]
     elif ident:
@@ -323,6 +322,13 @@ def report_rows(summary: dict) -> dict[str, Any]:
                               f"{_num(v['discharge_rate_kg_s_mean'], '.3f')} kg/s; stalk layers "
                               f"{_num(v['belt_layers_weighted_mean'])}")
                for k, v in ident["per_level"].items()}}
+    return rows
+
+
+def report_rows(summary: dict) -> dict[str, Any]:
+    """Quantity → value lines for ``cotcal report`` (dict values render as small tables)."""
+    rows: dict[str, Any] = {"status": summary.get("status", "?")}
+    rows.update(_identification_rows(summary.get("identification")))
     if summary.get("predicted_conditions"):
         rows["predicted conditions' mean relative error %"] = summary[
             "predicted_mean_relative_error_pct"]
@@ -388,6 +394,17 @@ def report_rows(summary: dict) -> dict[str, Any]:
 def print_summary(summary: dict, echo) -> None:
     """Human-readable closing lines of ``cotcal run spread``."""
     runs = summary["runs"]
+    ident = summary.get("identification") or {}
+    if ident and not ident.get("skipped") and not ident.get("identified"):
+        echo(f"spread: {runs['total']} identification runs ({runs['failed']} failed) → "
+             f"{summary['out_dir']}")
+        for level, v in ident["per_level"].items():
+            lo, hi = v["ci95_pct"]
+            echo(f"  {ident['parameter']} = {level}: η {v['mean_pct']:.2f} % (95 % CI "
+                 f"{_num(lo)} … {_num(hi)}, n = {v['n']}), discharge "
+                 f"{_num(v['discharge_rate_kg_s_mean'], '.3f')} kg/s")
+        echo(f"  NOT VALIDATED: {ident['line']}; no condition was predicted")
+        return
     echo(f"spread: {runs['total']} simulations ({runs['run_now']} run now, {runs['reused']} "
          f"reused, {runs['failed']} failed) → {summary['out_dir']}")
     scale = summary["settings"]["stalk_youngs_modulus_scale"]

@@ -131,9 +131,11 @@ def _per_level(ok: list[dict]) -> dict[str, dict[str, Any]]:
                  if r["labels"]["level"] == level]
         layers = [r["responses"].get("belt_layers_weighted", math.nan) for r in ok
                   if r["labels"]["level"] == level]
+        lo, hi = t_interval(vals) if len(vals) > 1 else (math.nan, math.nan)
         out[f"{level:g}"] = {
             "n": len(vals), "mean_pct": float(np.mean(vals)),
-            "ci95_pct": list(t_interval(vals)) if len(vals) > 1 else [math.nan, math.nan],
+            # η is a share: its interval is cut to 0–100 (coverage kept), as the conditions' are
+            "ci95_pct": [max(lo, 0.0), min(hi, 100.0)] if len(vals) > 1 else [lo, hi],
             "discharge_rate_kg_s_mean": float(np.nanmean(rates)) if rates else math.nan,
             "belt_layers_weighted_mean": float(np.nanmean(layers)) if layers else math.nan}
     return out

@@ -77,3 +77,25 @@ def test_identify_on_the_case_inverts_at_test1_and_rounds():
     flat = identify(case, _runs({0.2682: [99.9, 99.7], 0.2982: [99.5, 99.6],
                                  0.3282: [99.2, 99.4]}))
     assert not flat["identified"] and flat["line"].startswith("NOT IDENTIFIED")
+
+
+def test_a_failed_identification_stops_the_campaign_with_a_clear_verdict(tmp_path):
+    import json
+
+    from cotcal.config import load_case
+    from cotcal.vtests import spread_campaign
+    from tests.conftest import ROOT
+
+    case = load_case(ROOT / "cases" / "cotton.toml")
+    runs = _runs({0.2682: [100.0, 82.3], 0.2982: [89.1, 100.0], 0.3282: [90.3, 97.0]})
+    for k, r in enumerate(runs):
+        r.update(point_id=f"p{k}", wall_s=600.0)
+    summary = {"out_dir": str(tmp_path), "identification": identify(case, runs)}
+    out = spread_campaign._not_identified(summary, runs, tmp_path)
+    assert out["status"] == "not_validated" and not out["validation"]["passed"]
+    assert json.loads((tmp_path / "summary.json").read_text())["status"] == "not_validated"
+    assert (tmp_path / "results.csv").exists() and (tmp_path / "spread_identification.png").exists()
+    lines = []
+    spread_campaign.print_summary(out, lines.append)
+    assert lines[-1].startswith("  NOT VALIDATED: NOT IDENTIFIED: gate_hinge_height")
+    assert "no condition was predicted" in lines[-1]
