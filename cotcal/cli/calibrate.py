@@ -114,3 +114,8 @@ def repose(
         print_summary(summary, typer.echo)
     if summary["status"] != "ok" and not (stage != "all" and summary["status"] == "incomplete"):
         raise typer.Exit(1)
+
+
+from cotcal.cli.calibrate_case import calibrate_case  # noqa: E402 - registered beside repose
+
+app.command("case")(calibrate_case)

@@ -6,6 +6,7 @@ it — never a traceback.
 """
 
 from cotcal.config.base import Fraction, NonNegativeFloat, PositiveFloat
+from cotcal.config.calibration import Calibration, CalibrationTarget
 from cotcal.config.case import (
     Case,
     CaseInfo,
@@ -18,6 +19,7 @@ from cotcal.config.case import (
 from cotcal.config.custom import CustomTest, ResponseSpec
 from cotcal.config.loading import (
     calibrated_overrides,
+    case_at,
     case_with,
     load_case,
     parse_overrides,
@@ -36,11 +38,12 @@ from cotcal.config.spread import (
 from cotcal.config.sweeps import DropSetup, DropTest, InclineSetup, InclineTest, RollSetup, RollTest
 
 __all__ = [
-    "Case", "CaseInfo", "CustomTest", "DropSetup", "DropTest", "Fraction", "InclineSetup",
+    "Calibration", "CalibrationTarget", "Case", "CaseInfo", "CustomTest", "DropSetup", "DropTest",
+    "Fraction", "InclineSetup",
     "InclineTest", "ResponseSpec",
     "LiggghtsSettings", "Material", "NonNegativeFloat", "PairProperties", "PositiveFloat",
     "ReferenceValue", "ReposeFactors", "ReposeTest", "RollSetup", "RollTest", "SizeClass",
     "SpreadCondition", "SpreadModulusCheck", "SpreadSensitivity", "SpreadTest", "SpreadVariant",
-    "StalkClass", "Tests", "calibrated_overrides", "case_hash",
+    "StalkClass", "Tests", "calibrated_overrides", "case_at", "case_hash",
     "case_path", "case_with", "load_case", "parse_overrides", "resolve_executable",
 ]

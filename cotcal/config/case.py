@@ -7,6 +7,7 @@ from typing import Annotated
 from pydantic import Field, model_validator
 
 from cotcal.config.base import PositiveFloat, _Strict
+from cotcal.config.calibration import Calibration, check_calibration_references
 from cotcal.config.custom import CustomTest, check_custom_references
 from cotcal.config.materials import Material, PairProperties
 from cotcal.config.repose import ReposeTest
@@ -67,6 +68,8 @@ class Case(_Strict):
     tests: Tests = Tests()
     # published values to compare with, per test and setup (report only; never used to compute)
     reference: dict[str, dict[str, ReferenceValue]] = {}
+    #: calibrations the case declares, ``[calibration.<name>]`` (:mod:`cotcal.config.calibration`)
+    calibration: dict[str, Calibration] = {}
 
     @model_validator(mode="after")
     def _references_exist(self) -> Case:
@@ -98,6 +101,7 @@ class Case(_Strict):
                     raise ValueError(f"[reference.{test_name}.{setup}]: no setup {setup!r} in "
                                      f"[tests.{test_name}] (setups: {', '.join(known) or 'none'})")
         check_custom_references(self.tests.custom, self.materials, self.pairs)
+        check_calibration_references(self)
         for test_name, roles in _MATERIAL_ROLES.items():
             test = getattr(self.tests, test_name)
             for role in roles if test else ():

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import difflib
 import hashlib
 import json
@@ -14,6 +15,7 @@ from typing import Any
 
 from pydantic import BaseModel, ValidationError
 
+from cotcal.config.calibration import check_calibration_ranges
 from cotcal.config.case import Case, case_hash, case_path
 from cotcal.config.custom import check_custom_files
 from cotcal.errors import ConfigError, MissingExecutable
@@ -127,7 +129,9 @@ def calibrated_overrides(summary_paths: list[str | os.PathLike] | None) -> list[
         except (json.JSONDecodeError, AttributeError):
             raise ConfigError(f"--use {path}: not a cotcal summary.json") from None
         for key, value in calibrated.items():
-            assignments.append(f"pairs.{key}={value!r}")
+            # a calibration declared in the case names full keys (tests.…, materials.…)
+            full = key if key.split(".")[0] in ("pairs", "materials", "tests") else f"pairs.{key}"
+            assignments.append(f"{full}={value!r}")
     return assignments
 
 
@@ -177,7 +181,9 @@ def load_case(path: str | os.PathLike, overrides: list[str] | None = None) -> Ca
         raise ConfigError(f"{path}: " + " ".join(shown) + more) from None
     object.__setattr__(case, "_path", str(path))
     object.__setattr__(case, "_hash", hashlib.sha1(json.dumps(data, sort_keys=True).encode()).hexdigest())
+    object.__setattr__(case, "_raw", data)  # case_at re-applies overrides to the file's own text
     check_custom_files(case, path)
+    check_calibration_ranges(case, path, case_at)
     return case
 
 
@@ -194,6 +200,29 @@ def case_with(case: Case, overrides: Mapping[str, Any], *, source: str) -> Case:
         problems = [_describe_error(e) for e in err.errors()]
         raise ConfigError(f"{source}: " + " ".join(problems[:5])) from None
     object.__setattr__(variant, "_path", case_path(case))
+    digest = hashlib.sha1((case_hash(case) + json.dumps(dict(overrides), sort_keys=True)).encode())
+    object.__setattr__(variant, "_hash", digest.hexdigest())
+    return variant
+
+
+def case_at(case: Case, overrides: Mapping[str, Any], *, source: str) -> Case:
+    """``case`` with dotted-key ``overrides`` applied to the case file's own data (as ``--set``
+    does) and validated again: unlike :func:`case_with`, a ``values.<key>`` a custom test's meshes
+    or responses refer to changes them too. A case not read from a file falls back to
+    :func:`case_with`."""
+    raw = getattr(case, "_raw", None)
+    if raw is None:
+        return case_with(case, overrides, source=source)
+    data = copy.deepcopy(raw)
+    for key, value in overrides.items():
+        _apply_override(data, _orient_pair_keys(data, key), value, source)
+    try:
+        variant = Case.model_validate(data)
+    except ValidationError as err:
+        problems = [_describe_error(e) for e in err.errors()]
+        raise ConfigError(f"{source}: " + " ".join(problems[:5])) from None
+    object.__setattr__(variant, "_path", case_path(case))
+    object.__setattr__(variant, "_raw", data)
     digest = hashlib.sha1((case_hash(case) + json.dumps(dict(overrides), sort_keys=True)).encode())
     object.__setattr__(variant, "_hash", digest.hexdigest())
     return variant

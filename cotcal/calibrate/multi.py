@@ -1,0 +1,301 @@
+"""The sequential strategy on a vector of responses: a calibration declared in the case file
+(``[calibration.<name>]``, :mod:`cotcal.config.calibration`), run by ``cotcal calibrate case``.
+
+The loop of :mod:`cotcal.calibrate.sequential`, with one surrogate per target:
+
+1. a scaled Latin hypercube of ``n_initial`` points over the factor box, ``replicates`` seeds each;
+   a design point runs once in every test the targets name (one *evaluation*; ``max_runs``
+   counts evaluations);
+2. one GP per target on its point means (stochastic kriging, each mean with noise σ²_k/n);
+   batches minimise the largest normalised lower confidence bound over targets,
+   max_k (|μ_k − T_k| − κσ_k) / tol_k, with kriging-believer fantasies;
+3. when a candidate has every |μ_k − T_k| <= tol_k/2 and every σ_k <= tol_k/2 (or the exploration
+   budget is spent and one has the first), a *point verification*: replicated runs there, looked
+   at after ``verify_chunk`` runs and then at the count the measured scatter says every interval
+   needs (:func:`cotcal.calibrate.multi_family.verification_look`, at most :data:`MAX_LOOKS`
+   looks); confirmed when every target's interval lies inside its band. Its runs join the data as
+   one precise point;
+4. ``target_unreachable`` when no candidate has every target within tolerance at two emulator sd
+   (after measuring the most favourable candidate, at most max(2, factors) such probes);
+   ``noise_limited`` when a confirmation needs more evaluations than are left.
+
+Reported: the solution, the family consistent with every target and each target's own
+(:func:`cotcal.calibrate.multi_family.family_of`), identification per factor, every
+verification. The single-response repose path (line verification) is not this module.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from cotcal.calibrate.family import DENSER
+from cotcal.calibrate.multi_family import family_of, fit_target, verification_look
+from cotcal.calibrate.surrogate import Surrogate
+from cotcal.calibrate.targets import FactorSpace, TargetSpec, group_target
+from cotcal.calibrate.verification import replicates_needed
+from cotcal.errors import StatsError
+from cotcal.workspace import CampaignLock, write_json_atomic
+
+#: Seed indices of these campaigns start here, SEED_STRIDE per campaign seed (disjoint from the
+#: paper strategy's, below 1 000 000, and the repose sequential strategy's, 1 000 000 + …).
+SEED_OFFSET = 2_000_000
+SEED_STRIDE = 50_000
+#: A verification looks at its data at most this often (each look is a chance of a false
+#: confirmation; few looks keep that near the stated level).
+MAX_LOOKS = 4
+
+
+@dataclass(frozen=True)
+class MultiSettings:
+    space: FactorSpace
+    targets: tuple[TargetSpec, ...]
+    replicates: int = 3
+    max_runs: int = 200
+    n_initial: int = 10
+    batch_size: int = 2
+    verify_chunk: int = 6
+    max_verify: int = 300
+    confidence: float = 0.95
+    seed: int = 0
+    kappa: float = 1.0
+    n_candidates: int = 2048
+
+    @property
+    def exploration_budget(self) -> int:
+        return max(self.max_runs // 3, self.n_initial * self.replicates)
+
+
+def run_multi(out: Path, evaluate, settings: MultiSettings) -> dict:
+    """Run the loop in ``out`` (resumable: every run goes through the point store)."""
+    from scipy.stats import qmc
+
+    space, targets = settings.space, list(settings.targets)
+    d = len(space.keys)
+    if not 0 <= settings.seed < 10 or settings.max_runs > SEED_STRIDE:
+        raise StatsError(f"--seed {settings.seed} / max_runs {settings.max_runs}: expected a seed 0 … 9 "
+                         f"and at most {SEED_STRIDE} runs")
+    if settings.n_initial * settings.replicates > settings.max_runs:
+        raise StatsError(f"the space-filling start ({settings.n_initial} points × {settings.replicates} "
+                         f"replicates) needs more than max_runs = {settings.max_runs}; raise max_runs "
+                         "or lower replicates / n_initial")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    candidates = qmc.Sobol(d=d, seed=settings.seed + 1).random(settings.n_candidates)
+    runs: list[dict] = []
+    verifications: list[dict] = []
+    history: list[dict] = []
+    next_seed = SEED_OFFSET + SEED_STRIDE * settings.seed
+    start = time.monotonic()
+
+    def left() -> int:
+        return settings.max_runs - len(runs)
+
+    def evaluate_points(stage: str, params: list[dict], copies: int, label: str | None = None) -> list[dict]:
+        nonlocal next_seed
+        rows = []
+        for i, p in enumerate(params):
+            point = label or f"{stage}-{len({r['point'] for r in runs}) + i}"
+            for _ in range(copies):
+                rows.append({**p, "stage": stage, "point": point, "replicate": next_seed})
+                next_seed += 1
+        done = evaluate(stage, rows)
+        runs.extend(done)
+        return done
+
+    def fits_now() -> list:
+        return [fit_target(group_target(runs, space, t.name), settings.seed) for t in targets]
+
+    def verify(u: np.ndarray, predicted: dict) -> dict:
+        label = f"verify-{len(verifications)}"
+        params = space.to_natural(u)[0]
+        request, looks, look = settings.verify_chunk, 0, None
+        while True:
+            add = min(request, left(), settings.max_verify - sum(1 for r in runs if r["point"] == label))
+            if add <= 0:
+                outcome = "no_budget" if look is None else "inconclusive"
+                break
+            evaluate_points("verify", [params], add, label)
+            looks += 1
+            mine = [r for r in runs if r["point"] == label]
+            look = verification_look([np.array([r[t.name] for r in mine if math.isfinite(r[t.name])])
+                                      for t in targets], targets, settings.confidence)
+            if look["outcome"] != "continue":
+                outcome = look["outcome"]
+                break
+            need = look["runs_needed"]
+            if need is None or need > settings.max_verify or need - len(mine) > left():
+                outcome = "futile"  # a mean outside its band, or more runs than may be spent
+                break
+            if looks >= MAX_LOOKS:
+                outcome = "inconclusive"
+                break
+            request = max(2, need - len(mine))
+        mine = [r for r in runs if r["point"] == label]
+        record = {"method": "point", "point": label, "params": params, "outcome": outcome,
+                  "n": len(mine), "looks": looks, "confidence": settings.confidence,
+                  "predicted": predicted, "targets": (look or {}).get("targets", {}),
+                  "runs_needed": (look or {}).get("runs_needed"), "runs_so_far": len(runs)}
+        verifications.append(record)
+        return record
+
+    status, solution, evidence = "budget_exhausted", None, {}
+    probed: list[dict] = []
+    with CampaignLock(out):
+        lhs = qmc.LatinHypercube(d=d, seed=settings.seed).random(settings.n_initial)
+        evaluate_points("initial", space.to_natural(lhs), settings.replicates)
+        while True:
+            data = [group_target(runs, space, t.name) for t in targets]
+            if any(len(g.labels) < 4 or not math.isfinite(g.pooled_var) for g in data):
+                if left() >= 2 * settings.replicates:
+                    extra = qmc.LatinHypercube(d=d, seed=settings.seed + len(runs)).random(2)
+                    evaluate_points("initial", space.to_natural(extra), settings.replicates)
+                    continue
+                _write(out, runs, {"status": "failed", "targets": _targets(targets)})
+                short = [t.name for t, g in zip(targets, data, strict=True) if len(g.labels) < 4]
+                raise StatsError(f"too few design points with successful runs for target(s) "
+                                 f"{', '.join(short) or '(no replicated point)'}; cannot fit a surrogate "
+                                 f"(see {out}/runs.csv for the failures)")
+            models = [Surrogate(g.x, g.mean, g.pooled_var / g.n, settings.seed) for g in data]
+            preds = [m.predict(candidates) for m in models]
+            mean = np.array([p[0] for p in preds])
+            sd = np.array([p[1] for p in preds])
+            value = np.array([t.value for t in targets])[:, None]
+            tol = np.array([t.tolerance for t in targets])[:, None]
+            noise_sd = [math.sqrt(g.pooled_var) for g in data]
+            needed = [replicates_needed(s, t.tolerance, settings.confidence)
+                      for s, t in zip(noise_sd, targets, strict=True)]
+            need = max(needed) if all(n is not None for n in needed) else None
+            excess = np.maximum(np.abs(mean - value) - tol, 0) / np.maximum(sd, 1e-12)
+            optimistic = excess.max(axis=0)  # the worst target's distance, in its own sd
+            best = int(np.argmin(optimistic))
+            evidence = {"targets": {t.name: {
+                "noise_sd": noise_sd[k], "lack_of_fit_sd": models[k].white_sd,
+                "best_point_mean": float(data[k].mean[np.argmin(np.abs(data[k].mean - t.value))]),
+                "min_point_mean": float(data[k].mean.min()), "max_point_mean": float(data[k].mean.max()),
+                "runs_to_confirm_min": needed[k]} for k, t in enumerate(targets)},
+                "min_worst_target_sd_distance": float(optimistic[best]), "runs_to_confirm_min": need}
+            history.append({"runs": len(runs), "points": len(data[0].labels),
+                            "min_worst_target_sd_distance": float(optimistic[best])})
+            if optimistic[best] > 2:
+                probe = space.to_natural(candidates[best])[0]
+                if probe not in probed and len(probed) < max(2, d) and left() >= settings.replicates:
+                    probed.append(probe)
+                    evaluate_points("probe", [probe], settings.replicates)
+                    continue
+                status = "target_unreachable"
+                solution = _solution(space, candidates[best], targets, mean[:, best], sd[:, best])
+                break
+            if need is not None and need > left():
+                status = "noise_limited"
+                solution = _solution(space, candidates[best], targets, mean[:, best], sd[:, best])
+                break
+            close = np.all(np.abs(mean - value) <= tol / 2, axis=0)
+            sure = close & np.all(sd <= tol / 2, axis=0)
+            if sure.any() or (len(runs) >= settings.exploration_budget and close.any()):
+                pool = np.flatnonzero(sure if sure.any() else close)
+                pick = int(pool[np.argmin((sd[:, pool] / tol).max(axis=0))])
+                solution = _solution(space, candidates[pick], targets, mean[:, pick], sd[:, pick])
+                record = verify(candidates[pick], solution["predicted"])
+                if record["outcome"] == "confirmed":
+                    status = "verified"
+                    break
+                if record["outcome"] in ("no_budget", "inconclusive") and left() < settings.verify_chunk:
+                    break
+                continue  # rejected, futile: its runs are data now
+            if left() < settings.batch_size * settings.replicates:
+                break
+            batch = _propose(models, candidates, targets, settings, [g.pooled_var for g in data])
+            evaluate_points("batch", space.to_natural(batch), settings.replicates)
+
+        denser_seed = settings.seed + 2
+
+        def denser():
+            return qmc.Sobol(d=d, seed=denser_seed).random(settings.n_candidates * DENSER)
+
+        family = family_of(fits_now(), targets, candidates, space.to_natural, space.keys, space.bounds,
+                           denser=denser)
+        by_stage: dict[str, int] = {}
+        for r in runs:
+            by_stage[r["stage"]] = by_stage.get(r["stage"], 0) + 1
+        summary = {
+            "strategy": "sequential (several responses)", "status": status,
+            "targets": _targets(targets), "factors": {k: list(v) for k, v in space.bounds.items()},
+            "solution": solution, "verification": verifications[-1] if verifications else None,
+            "verifications": verifications, "family": family, "evidence": evidence,
+            "history": history,
+            "runs": {"total": len(runs), "failed": sum(1 for r in runs if r.get("status") != "ok"),
+                     "reused": sum(1 for r in runs if r.get("cached")), "by_stage": by_stage},
+            "wall_s": round(time.monotonic() - start, 1),
+            "settings": {k: v for k, v in settings.__dict__.items() if k not in ("space", "targets")},
+            "warnings": [],
+        }
+        if status == "verified":
+            summary["calibrated"] = dict(solution["params"])
+        summary["message"] = _message(status, summary, settings)
+        _write(out, runs, summary)
+    return summary
+
+
+def _solution(space: FactorSpace, u: np.ndarray, targets, mean, sd) -> dict:
+    return {"params": space.to_natural(u)[0],
+            "predicted": {t.name: [float(m), float(s)] for t, m, s in zip(targets, mean, sd, strict=True)}}
+
+
+def _targets(targets) -> list[dict]:
+    return [{"name": t.name, "test": t.test, "response": t.response, "value": t.value,
+             "tolerance": t.tolerance, "value_sd": t.value_sd, "source": t.source} for t in targets]
+
+
+def _propose(models, candidates, targets, settings: MultiSettings, noise_vars) -> np.ndarray:
+    """``batch_size`` points minimising max_k (|μ_k − T_k| − κσ_k) / tol_k, refitting every
+    target's GP on believed values in between (kriging believer)."""
+    chosen = []
+    state = [(m.x.copy(), m.y.copy(), m.noise_var.copy()) for m in models]
+    current = list(models)
+    for _ in range(settings.batch_size):
+        preds = [m.predict(candidates) for m in current]
+        score = np.max([(np.abs(mu - t.value) - settings.kappa * s) / t.tolerance
+                        for (mu, s), t in zip(preds, targets, strict=True)], axis=0)
+        best = int(np.argmin(score))
+        chosen.append(candidates[best])
+        new = []
+        for k, (x, y, alpha) in enumerate(state):
+            state[k] = (np.vstack([x, candidates[best]]), np.append(y, preds[k][0][best]),
+                        np.append(alpha, noise_vars[k] / settings.replicates))
+            new.append(Surrogate(*state[k], settings.seed, kernel=models[k].gp.kernel_))
+        current = new
+        candidates = np.delete(candidates, best, axis=0)
+    return np.array(chosen)
+
+
+def _message(status: str, summary: dict, settings: MultiSettings) -> str:
+    ev = summary["evidence"]
+    if status == "verified":
+        return ""
+    if status == "target_unreachable":
+        spans = "; ".join(f"{k}: point means {e['min_point_mean']:.4g} … {e['max_point_mean']:.4g}"
+                          for k, e in ev.get("targets", {}).items())
+        return ("no parameter set in the factor box brings every target within its tolerance: at the "
+                "most favourable candidate the worst target is "
+                f"{ev['min_worst_target_sd_distance']:.1f} emulator sd outside its band ({spans}); "
+                "widen the factor box, add a factor, or check the targets")
+    if status == "noise_limited":
+        return (f"confirming every target needs ≥ {ev.get('runs_to_confirm_min')} evaluations at one "
+                f"point at the measured scatter, and {settings.max_runs - summary['runs']['total']} "
+                "of max_runs are left; raise max_runs or the tolerances, or reduce the tests' noise")
+    return (f"max_runs = {settings.max_runs} spent before a verification confirmed every target; rerun "
+            "with a larger budget (finished runs are reused)")
+
+
+def _write(out: Path, runs: list[dict], summary: dict) -> None:
+    import json
+
+    import pandas as pd
+
+    pd.DataFrame(runs).to_csv(out / "runs.csv", index=False)
+    write_json_atomic(out / "summary.json", json.loads(json.dumps(summary, default=float)))
