@@ -85,7 +85,7 @@ def run_multi(out: Path, evaluate, settings: MultiSettings) -> dict:
                          "or lower replicates / n_initial")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    candidates = qmc.Sobol(d=d, seed=settings.seed + 1).random(settings.n_candidates)
+    base = candidates = qmc.Sobol(d=d, seed=settings.seed + 1).random(settings.n_candidates)
     runs: list[dict] = []
     verifications: list[dict] = []
     history: list[dict] = []
@@ -161,6 +161,7 @@ def run_multi(out: Path, evaluate, settings: MultiSettings) -> dict:
                                  f"{', '.join(short) or '(no replicated point)'}; cannot fit a surrogate "
                                  f"(see {out}/runs.csv for the failures)")
             models = [Surrogate(g.x, g.mean, g.pooled_var / g.n, settings.seed) for g in data]
+            candidates = _refined(base, models, targets, settings.seed + len(runs))
             preds = [m.predict(candidates) for m in models]
             mean = np.array([p[0] for p in preds])
             sd = np.array([p[1] for p in preds])
@@ -198,7 +199,9 @@ def run_multi(out: Path, evaluate, settings: MultiSettings) -> dict:
             sure = close & np.all(sd <= tol / 2, axis=0)
             if sure.any() or (len(runs) >= settings.exploration_budget and close.any()):
                 pool = np.flatnonzero(sure if sure.any() else close)
-                pick = int(pool[np.argmin((sd[:, pool] / tol).max(axis=0))])
+                # the candidate deepest inside every band and surest of it: a verification at a
+                # band's edge cannot confirm (its interval straddles the edge)
+                pick = int(pool[np.argmin(((np.abs(mean[:, pool] - value) + sd[:, pool]) / tol).max(axis=0))])
                 solution = _solution(space, candidates[pick], targets, mean[:, pick], sd[:, pick])
                 record = verify(candidates[pick], solution["predicted"])
                 if record["outcome"] == "confirmed":
@@ -215,9 +218,10 @@ def run_multi(out: Path, evaluate, settings: MultiSettings) -> dict:
         denser_seed = settings.seed + 2
 
         def denser():
-            return qmc.Sobol(d=d, seed=denser_seed).random(settings.n_candidates * DENSER)
+            # uniform, so that the family's percentiles are those of the box, not of a cloud
+            return qmc.Sobol(d=d, seed=denser_seed).random(max(settings.n_candidates * DENSER, 2**15))
 
-        family = family_of(fits_now(), targets, candidates, space.to_natural, space.keys, space.bounds,
+        family = family_of(fits_now(), targets, base, space.to_natural, space.keys, space.bounds,
                            denser=denser)
         by_stage: dict[str, int] = {}
         for r in runs:
@@ -239,6 +243,24 @@ def run_multi(out: Path, evaluate, settings: MultiSettings) -> dict:
         summary["message"] = _message(status, summary, settings)
         _write(out, runs, summary)
     return summary
+
+
+#: Local candidates: around the best few of the space-filling set, at two scales (unit cube). Where
+#: several narrow bands cross, the set all targets accept can be smaller than the spacing of any
+#: affordable space-filling set (two bands of 3 % of the box: ~0.1 % of it).
+REFINE_CENTRES, REFINE_PER_CENTRE, REFINE_SCALES = 8, 32, (0.03, 0.008)
+
+
+def _refined(base: np.ndarray, models, targets, seed: int) -> np.ndarray:
+    """``base`` plus Gaussian clouds round its candidates nearest every target at once (the
+    largest |μ_k − T_k| / tol_k), clipped to the box."""
+    score = np.max([np.abs(m.predict(base)[0] - t.value) / t.tolerance
+                    for m, t in zip(models, targets, strict=True)], axis=0)
+    centres = base[np.argsort(score)[:REFINE_CENTRES]]
+    rng = np.random.default_rng(seed)
+    clouds = [np.clip(c + rng.normal(0, scale, (REFINE_PER_CENTRE, base.shape[1])), 0, 1)
+              for c in centres for scale in REFINE_SCALES]
+    return np.vstack([base, *clouds])
 
 
 def _solution(space: FactorSpace, u: np.ndarray, targets, mean, sd) -> dict:

@@ -1,0 +1,95 @@
+"""[calibration.<name>] in a case file: it loads, and every bad key is a ConfigError naming the
+file, the key, the value found and what to write instead (no LIGGGHTS here)."""
+
+from __future__ import annotations
+
+import shutil
+
+import pytest
+from typer.testing import CliRunner
+
+from cotcal.cli import app
+from cotcal.config import calibrated_overrides, case_at, load_case
+from cotcal.errors import ConfigError
+from tests.conftest import DATA
+
+SOURCE = DATA / "calibration"
+
+
+@pytest.fixture
+def case_dir(tmp_path):
+    for name in ("bounce.toml", "bounce.liggghts.j2"):
+        shutil.copy(SOURCE / name, tmp_path / name)
+    return tmp_path
+
+
+def _edit(case_dir, old: str, new: str):
+    path = case_dir / "bounce.toml"
+    text = path.read_text()
+    assert old in text, old
+    path.write_text(text.replace(old, new, 1))
+    return path
+
+
+def test_the_section_loads_with_its_bands():
+    case = load_case(SOURCE / "bounce.toml")
+    section = case.calibration["bounce"]
+    assert section.factors["materials.grain.density"] == (900.0, 1600.0)
+    assert section.targets["apex"].band == 0.0004
+    assert section.targets["mass"].band == pytest.approx(0.03 * 0.003927)
+    assert section.test_names() == ["bounce"] and section.initial_points == 4
+
+
+@pytest.mark.parametrize(("old", "new", "expected"), [
+    ('"materials.grain.density" = [900.0, 1600.0]', '"materials.grain.densty" = [900.0, 1600.0]',
+     r"calibration\.bounce\.factors: 'materials\.grain\.densty' names no value of this case"),
+    ('"materials.grain.density" = [900.0, 1600.0]', '"materials.grain.label" = [0.0, 1.0]',
+     r"names no value|not a number"),
+    ('"materials.grain.density" = [900.0, 1600.0]', '"materials.grain.density" = [1600.0, 900.0]',
+     r"calibration\.bounce\.factors.*LOW < HIGH"),
+    ('"materials.grain.density" = [900.0, 1600.0]', '"liggghts.timeout_s" = [1.0, 2.0]',
+     r"\[liggghts\] holds no model input"),
+    ('"pairs.grain-steel.restitution" = [0.35, 0.65]', '"pairs.grain-steel.restitution" = [0.35, 1.5]',
+     r"calibration\.bounce\.factors\.'pairs\.grain-steel\.restitution' = \[0\.35, 1\.5\]: at 1\.5: "
+     r"key `pairs\.grain-steel\.restitution`: found 1\.5; expected less than or equal to 1.*Narrow the range"),
+    ('test = "bounce"\nresponse = "apex_m"', 'test = "drop"\nresponse = "apex_m"',
+     r"calibration\.bounce\.targets\.apex\.test = 'drop': expected one of the case's own tests"),
+    ('response = "apex_m"', 'response = "apex"',
+     r"targets\.apex\.response = 'apex': test 'bounce' has no such response \(its responses: apex_m, mass_kg\)"),
+    ("tolerance = 0.0004", "tolerance = 0.0004\ntolerance_pct = 3.0",
+     r"calibration\.bounce\.targets\.apex.*give exactly one of `tolerance`"),
+    ("tolerance = 0.0004", "tolerance = -0.0004",
+     r"calibration\.bounce\.targets\.apex\.tolerance`: found -0\.0004; expected greater than 0"),
+    ('source = "6 spheres', 'sorce = "6 spheres',
+     r"calibration\.bounce\.targets\.mass\.sorce` is not known — did you mean `source`"),
+    ("replicates = 2\nmax_runs", "replicates = 1\nmax_runs",
+     r"calibration\.bounce\.replicates`: found 1; expected greater than or equal to 2"),
+])
+def test_bad_keys_name_file_key_value_and_fix(case_dir, old, new, expected):
+    path = _edit(case_dir, old, new)
+    with pytest.raises(ConfigError, match=expected) as err:
+        load_case(path)
+    assert str(path) in str(err.value)
+
+
+def test_the_cli_names_a_missing_calibration_before_looking_for_liggghts(case_dir):
+    result = CliRunner().invoke(app, ["calibrate", "case", str(case_dir / "bounce.toml"), "other",
+                                      "--liggghts", "/nonexistent/liggghts"])
+    assert result.exit_code == 2
+    assert "no [calibration.other] section (this case's calibrations: bounce)" in result.output
+
+
+def test_case_at_changes_the_value_like_set_does():
+    case = load_case(SOURCE / "bounce.toml")
+    variant = case_at(case, {"materials.grain.density": 1000.0, "pairs.steel-grain.restitution": 0.4},
+                      source="test")
+    assert variant.materials["grain"].density == 1000.0
+    assert variant.pairs["grain-steel"].restitution == 0.4
+    assert case.materials["grain"].density == 1250.0  # the loaded case is untouched
+
+
+def test_use_applies_full_case_keys_and_pair_keys(tmp_path):
+    (tmp_path / "summary.json").write_text(
+        '{"calibrated": {"materials.grain.density": 1240.0, "grain-steel.restitution": 0.49}}')
+    assert calibrated_overrides([tmp_path]) == ["materials.grain.density=1240.0",
+                                                "pairs.grain-steel.restitution=0.49"]
