@@ -124,6 +124,11 @@ def stage_summaries(campaign: Path) -> dict[str, dict]:
         summary = _load(campaign / stage / "summary.json")
         if summary is not None:
             found[stage] = summary
+    # calibrations the case declares (`cotcal calibrate case`): campaigns/<case>/<name>/
+    for path in sorted(campaign.glob("*/summary.json")):
+        summary = _load(path)
+        if path.parent.name not in found and str((summary or {}).get("test", "")).startswith("calibration."):
+            found[path.parent.name] = summary
     return found
 
 
@@ -142,12 +147,16 @@ def material_card(case: Case, summaries: dict[str, dict], liggghts_version: str 
         pairs[key] = {name: {"value": getattr(props, name), "unit": UNITS[name], "source": "case"}
                       for name in UNITS}
     validated_on = []
+    other: dict[str, dict] = {}
     for stage, summary in summaries.items():
         if stage == "repose-sequential" and "repose" in summaries:
             # both strategies present: the card keeps the paper's; the report shows both
             validated_on.append({"test": stage, "status": summary.get("status", "?")})
             continue
         for dotted, value in summary.get("calibrated", {}).items():
+            if dotted.split(".")[0] in ("materials", "tests"):  # a declared calibration's case key
+                other.setdefault(dotted, {"value": value, "source": f"cotcal {stage} calibration"})
+                continue
             pair, _, prop = dotted.rpartition(".")
             a, _, b = pair.partition("-")
             key = pair if pair in pairs else f"{b}-{a}"
@@ -163,6 +172,7 @@ def material_card(case: Case, summaries: dict[str, dict], liggghts_version: str 
                              "density_kg_m3": m.density, "shear_modulus_pa": m.shear_modulus}
                       for name, m in case.materials.items()},
         "pairs": pairs,
+        **({"calibrated_case_keys": other} if other else {}),
         "validated_on": validated_on,
         "liggghts_usage": "coefficientRestitution / coefficientFriction / "
                           "coefficientRollingFriction / cohesionEnergyDensity peratomtypepair",
@@ -231,7 +241,8 @@ def build_report(case: Case, campaign: Path, liggghts_version: str = "") -> dict
                       f"{e['reference']['deviation_pct_max']:+.1f} %"
                       for n, e in summary.get("setups", {}).items() if "reference" in e],
         })
-    for stage in ("repose", "repose-sequential", "spread"):
+    declared = [s for s in summaries if str(summaries[s].get("test", "")).startswith("calibration.")]
+    for stage in ("repose", "repose-sequential", "spread", *declared):
         if stage in summaries:
             summary = summaries[stage]
             rows = [[str(k), v] for k, v in summary.get("report_rows", {}).items()]
@@ -253,6 +264,8 @@ def build_report(case: Case, campaign: Path, liggghts_version: str = "") -> dict
                         "(status not_validated); `cotcal run spread` with the case's replicates "
                         "is the validation")
             title = "repose test (sequential strategy)" if stage == "repose-sequential" else f"{stage} test"
+            if stage in declared:
+                title = f"{summary['test']} (declared in the case; {stage}/)"
             sections.append({"title": title, "header": ["quantity", "value"],
                              "rows": rows,
                              "plots": [f"{stage}/{p}" for p in summary.get("plots", {}).values()],

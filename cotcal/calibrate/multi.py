@@ -239,7 +239,8 @@ def run_multi(out: Path, evaluate, settings: MultiSettings) -> dict:
             "warnings": [],
         }
         if status == "verified":
-            summary["calibrated"] = dict(solution["params"])
+            # pair keys as every campaign writes them ("a-b.prop"); other case keys in full
+            summary["calibrated"] = {k.removeprefix("pairs."): v for k, v in solution["params"].items()}
         summary["message"] = _message(status, summary, settings)
         _write(out, runs, summary)
     return summary

@@ -11,6 +11,7 @@ from typer.testing import CliRunner
 
 from cotcal.cli import app
 from cotcal.config import calibrated_overrides, load_case
+from cotcal.report import build_report
 from tests.conftest import DATA
 
 # ~1.5 s of LIGGGHTS CPU (14 runs) and ~4 s of Python (Gaussian-process fits, twice: the rerun
@@ -45,7 +46,8 @@ def test_a_two_response_calibration_of_a_case_defined_test(tmp_path, liggghts_ex
     assert not fam["by_target"]["apex"]["identified"][RHO]
     assert summary["runs"]["failed"] == 0 and summary["runs"]["total"] <= 40
     card = json.loads((out / "material-card.json").read_text())
-    assert card["status"] == "calibrated" and card["parameters"] == summary["calibrated"]
+    assert card["status"] == "calibrated" and card["parameters"] == ver["params"]
+    assert summary["calibrated"] == {"grain-steel.restitution": ver["params"][E], RHO: ver["params"][RHO]}
     # every evaluation is a hash-named run directory with its result: the rerun runs nothing
     again = CliRunner().invoke(app, args)
     assert again.exit_code == 0, again.output
@@ -55,4 +57,12 @@ def test_a_two_response_calibration_of_a_case_defined_test(tmp_path, liggghts_ex
     # --use applies the calibrated case keys
     used = load_case(CASE, calibrated_overrides([out]))
     assert used.materials["grain"].density == summary["calibrated"][RHO]
-    assert used.pairs["grain-steel"].restitution == summary["calibrated"][E]
+    assert used.pairs["grain-steel"].restitution == ver["params"][E]
+    # `cotcal report` on the case's campaign directory shows it as a stage that met its targets
+    report = build_report(load_case(CASE), tmp_path)
+    md = (tmp_path / "report.md").read_text()
+    assert "calibration.bounce (declared in the case; bounce/)" in md and "bounce: met (status verified)" in md
+    assert report is not None
+    card = json.loads((tmp_path / "material-card.json").read_text())
+    assert card["pairs"]["grain-steel"]["restitution"]["value"] == ver["params"][E]
+    assert card["calibrated_case_keys"][RHO]["value"] == ver["params"][RHO]

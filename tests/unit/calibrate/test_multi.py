@@ -89,7 +89,7 @@ def test_the_loop_verifies_and_identifies_both_factors(tmp_path):
     # each response alone leaves one factor free: the second response is what identifies it
     assert not fam["by_target"]["angle"]["identified"][B]
     assert not fam["by_target"]["density"]["identified"][A]
-    assert summary["calibrated"] == ver["params"] and set(ver["params"]) == {A, B}
+    assert summary["calibrated"] == {"a-a.static_friction": ver["params"][A], B: ver["params"][B]}
     assert summary["runs"]["total"] <= 40 and (tmp_path / "runs.csv").exists()
 
 
