@@ -41,9 +41,11 @@ from cotcal.calibrate.verification import replicates_needed
 from cotcal.errors import StatsError
 from cotcal.workspace import CampaignLock, write_json_atomic
 
-#: Seed indices of these campaigns start here, SEED_STRIDE per campaign seed (disjoint from the
-#: paper strategy's, below 1 000 000, and the repose sequential strategy's, 1 000 000 + …).
-SEED_OFFSET = 2_000_000
+#: Seed indices of these campaigns start here, SEED_STRIDE per campaign seed: the block of the
+#: repose sequential strategy (another campaign: sharing seeds with it is harmless), disjoint from
+#: ``cotcal simulate``'s (1 500 000 …, a twin's truth). Not higher: a repose run's seed window must
+#: stay below 2^31 (:data:`cotcal.simulate.SEED_OFFSET`).
+SEED_OFFSET = 1_000_000
 SEED_STRIDE = 50_000
 #: A verification looks at its data at most this often (each look is a chance of a false
 #: confirmation; few looks keep that near the stated level).

@@ -21,15 +21,19 @@ def run_case_calibration(case, name: str | None, out: Path | None, runner_settin
     """Run ``[calibration.<name>]`` of ``case`` in ``out`` [default campaigns/<case>/<name>]."""
     name, section, space, targets = calibration_targets(case, name)
     out = Path(out or Path("campaigns") / case.case.name / name)
-    settings = MultiSettings(
+    evaluate = CaseEvaluator(case, targets, out, runner_settings, executor, progress=progress,
+                             retry_failed=retry_failed)
+    summary = run_multi(out, evaluate, settings_for(section, space, targets, max_runs, seed))
+    return add_case_outputs(case, name, section, out, summary, evaluate.tests)
+
+
+def settings_for(section, space, targets, max_runs: int | None, seed: int) -> MultiSettings:
+    """The loop's settings from a ``[calibration.<name>]`` section (``max_runs`` overrides)."""
+    return MultiSettings(
         space=space, targets=tuple(targets), replicates=section.replicates,
         max_runs=max_runs or section.max_runs, n_initial=section.initial_points,
         batch_size=section.batch_size, verify_chunk=section.verify_chunk,
         max_verify=section.max_verify, confidence=section.confidence, seed=seed)
-    evaluate = CaseEvaluator(case, targets, out, runner_settings, executor, progress=progress,
-                             retry_failed=retry_failed)
-    summary = run_multi(out, evaluate, settings)
-    return add_case_outputs(case, name, section, out, summary, evaluate.tests)
 
 
 def add_case_outputs(case, name: str, section, out: Path, summary: dict, tests: list[str]) -> dict:

@@ -128,7 +128,9 @@ def run(
     module = get_test(test, loaded)
     if custom_name(test, loaded) is not None:  # before LIGGGHTS is looked up
         raise ConfigError(f"{test} is a case-defined test: it has no calibration campaign of its "
-                          f"own; run it with `cotcal simulate {test} {case}`")
+                          f"own; run it with `cotcal simulate {test} {case}`, or calibrate against "
+                          f"its responses with a [calibration.<name>] section and `cotcal calibrate "
+                          f"case {case}` (see `cotcal calibrate case --help`)")
     settings = runner_settings(loaded, liggghts, timeout)
     out_dir = out or Path("campaigns") / loaded.case.name / test
     summary = run_test_campaign(

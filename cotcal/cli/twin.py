@@ -89,3 +89,56 @@ def repose(
         print_summary(summary, typer.echo)
     if summary["verdict"] != "pass":
         raise typer.Exit(1)
+
+
+@app.command("case")
+@handle_errors
+def case_twin(
+    case: CaseArg,
+    name: Annotated[str | None, typer.Argument(
+        help="the [calibration.NAME] to test [default: the case's only one]", show_default=False)] = None,
+    truth: Annotated[list[str] | None, typer.Option(
+        "--truth", help="a true value of one of the calibration's factors: --truth "
+                        "pairs.A-B.static_friction=0.4 (repeatable; the others keep the case's value)")] = None,
+    target_replicates: Annotated[int, typer.Option(min=2, help="truth runs for the targets")] = 6,
+    seed: Annotated[int, typer.Option(
+        min=0, max=9, help="seed 0–9: the truth's seed block (simulate's) and the calibration's")] = 0,
+    max_runs: Annotated[int | None, typer.Option(
+        min=8, help="budget in evaluations [default: the section's max_runs]")] = None,
+    out: Annotated[Path | None, typer.Option(help="directory [default: campaigns/<case>/twin-<NAME>-s<seed>]")] = None,
+    jobs: Annotated[int | None, typer.Option(min=1, help="LIGGGHTS runs in parallel [default: cores]")] = None,
+    set_: SetOpt = None, use: UseOpt = None, liggghts: LiggghtsOpt = None,
+    timeout: Annotated[float | None, typer.Option(help="per-run timeout, s")] = None,
+    progress: Annotated[bool, typer.Option(help="progress on stderr")] = True,
+    json_out: JsonOpt = False,
+) -> None:
+    """Twin experiment on a calibration the case declares ([calibration.NAME], see `cotcal
+    calibrate case --help`): simulate every target's test at a known truth (OUT/runs, simulate's
+    seeds), take the means as targets (their standard errors as value_sd), calibrate
+    (OUT/calibration/), and judge every factor as `cotcal twin repose` does: pass, fail, not
+    identified or inconclusive; beside it, what each response alone would have said.
+
+    Exit status: 0 verdict pass; 1 otherwise; 2 bad input (a truth outside its range).
+
+    Example: cotcal twin case tests/data/calibration/bounce.toml --truth pairs.grain-steel.restitution=0.55
+    """
+    from cotcal.calibrate.multi_twin import print_summary, run_case_twin
+    from cotcal.calibrate.targets import calibration_targets
+    from cotcal.config import calibrated_overrides, load_case
+    from cotcal.pipeline import LocalExecutor
+
+    loaded = load_case(case, calibrated_overrides(use) + list(set_ or []))
+    _, _, space, _ = calibration_targets(loaded, name)
+    from cotcal.calibrate.multi_twin import parse_truth
+
+    parse_truth(space, truth, loaded)  # bad input: before LIGGGHTS is looked up
+    settings = runner_settings(loaded, liggghts, timeout)
+    summary = run_case_twin(loaded, name, truth, out, settings,
+                            executor=LocalExecutor(jobs or os.cpu_count() or 1),
+                            replicates=target_replicates, seed=seed, max_runs=max_runs, progress=progress)
+    if json_out:
+        emit_json(summary)
+    else:
+        print_summary(summary, typer.echo)
+    if summary["verdict"] != "pass":
+        raise typer.Exit(1)

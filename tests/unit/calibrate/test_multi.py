@@ -103,3 +103,32 @@ def test_an_unreachable_combination_is_reported_with_its_evidence(tmp_path):
     assert summary["evidence"]["min_worst_target_sd_distance"] > 2
     assert summary["runs"]["by_stage"].get("probe", 0) >= 1  # measured before it said so
     assert "no parameter set in the factor box" in summary["message"]
+
+
+def test_a_twin_takes_its_targets_from_runs_at_the_truth():
+    from cotcal.calibrate.multi_twin import truth_targets
+
+    truth = {A: 0.5, B: 15.0}
+    targets, stats = truth_targets(make_evaluator(noise=0.3), list(_targets()), truth, replicates=8, seed=1)
+    angle, density = targets
+    assert angle.value == pytest.approx(31.0, abs=0.5) and density.value == pytest.approx(705.0, abs=0.5)
+    assert angle.value_sd == pytest.approx(stats["targets"]["angle"]["sd"] / 8**0.5)
+    assert angle.tolerance == 1.0 and stats["targets"]["angle"]["precise"]
+    assert stats["runs"] == 8
+
+
+def test_a_truth_outside_the_box_or_not_a_factor_is_refused():
+    from cotcal.calibrate.multi_twin import parse_truth
+    from cotcal.config import load_case
+    from cotcal.errors import ConfigError
+    from tests.conftest import DATA
+
+    case = load_case(DATA / "calibration" / "bounce.toml")
+    space = FactorSpace(tuple(case.calibration["bounce"].factors),
+                        {k: tuple(v) for k, v in case.calibration["bounce"].factors.items()})
+    truth = parse_truth(space, ["materials.grain.density=1100"], case)
+    assert truth == {"pairs.grain-steel.restitution": 0.5, "materials.grain.density": 1100.0}
+    with pytest.raises(ConfigError, match=r"density = 2000 lies outside its range \[900, 1600\]"):
+        parse_truth(space, ["materials.grain.density=2000"], case)
+    with pytest.raises(ConfigError, match=r"--truth pairs.grain-grain.restitution: not a factor"):
+        parse_truth(space, ["pairs.grain-grain.restitution=0.4"], case)

@@ -93,3 +93,12 @@ def test_use_applies_full_case_keys_and_pair_keys(tmp_path):
         '{"calibrated": {"materials.grain.density": 1240.0, "grain-steel.restitution": 0.49}}')
     assert calibrated_overrides([tmp_path]) == ["materials.grain.density=1240.0",
                                                 "pairs.grain-steel.restitution=0.49"]
+
+
+def test_plan_and_run_know_the_case_defined_test(case_dir):
+    case = str(case_dir / "bounce.toml")
+    result = CliRunner().invoke(app, ["plan", case, "bounce", "--json"])
+    assert result.exit_code == 0, result.output
+    assert '"total_runs": 2' in result.stdout  # its replicates
+    refused = CliRunner().invoke(app, ["run", "bounce", case])
+    assert refused.exit_code == 2 and "cotcal calibrate case" in refused.output
