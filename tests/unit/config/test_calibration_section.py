@@ -102,3 +102,31 @@ def test_plan_and_run_know_the_case_defined_test(case_dir):
     assert '"total_runs": 2' in result.stdout  # its replicates
     refused = CliRunner().invoke(app, ["run", "bounce", case])
     assert refused.exit_code == 2 and "cotcal calibrate case" in refused.output
+
+
+def test_the_repose_test_is_a_target_and_takes_its_factors_from_the_pair(tmp_path):
+    from cotcal.calibrate.targets import CaseEvaluator, calibration_targets
+    from tests.conftest import ROOT
+
+    path = tmp_path / "sesbania.toml"
+    path.write_text((ROOT / "cases" / "sesbania.toml").read_text() + '''
+[calibration.angle]
+[calibration.angle.factors]
+"pairs.sesbania-sesbania.rolling_friction" = [0.02, 0.30]
+[calibration.angle.targets.angle]
+test = "repose"
+response = "repose_angle_deg"
+value = 34.5
+tolerance_pct = 3.0
+source = "Source 1"
+''')
+    case = load_case(path)
+    _, _, space, targets = calibration_targets(case, "angle")
+    evaluator = CaseEvaluator(case, targets, tmp_path, settings=None, executor=None)
+    row = {"pairs.sesbania-sesbania.rolling_friction": 0.25, "stage": "initial", "point": "p", "replicate": 3}
+    spec = evaluator._spec("repose", {"pairs.sesbania-sesbania.rolling_friction": 0.25}, row, "initial")
+    assert spec.test == "repose" and spec.labels["rolling_friction"] == 0.25
+    assert spec.labels["static_friction"] == case.pairs["sesbania-sesbania"].static_friction
+    with pytest.raises(ConfigError, match=r"targets\.angle\.response = 'angle_deg'.*repose_angle_deg"):
+        path.write_text(path.read_text().replace('response = "repose_angle_deg"', 'response = "angle_deg"'))
+        load_case(path)
