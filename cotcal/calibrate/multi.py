@@ -193,7 +193,11 @@ def run_multi(out: Path, evaluate, settings: MultiSettings) -> dict:
                 status = "target_unreachable"
                 solution = _solution(space, candidates[best], targets, mean[:, best], sd[:, best])
                 break
-            if need is not None and need > left():
+            # give up only if even an optimistic scatter (the sd's one-sided 90 % lower bound: a
+            # few replicated points estimate it poorly) needs more evaluations than are left
+            hopeful = [replicates_needed(_optimistic_sd(g), t.tolerance, settings.confidence)
+                       for g, t in zip(data, targets, strict=True)]
+            if need is not None and all(h is not None for h in hopeful) and max(hopeful) > left():
                 status = "noise_limited"
                 solution = _solution(space, candidates[best], targets, mean[:, best], sd[:, best])
                 break
@@ -264,6 +268,15 @@ def _refined(base: np.ndarray, models, targets, seed: int) -> np.ndarray:
     clouds = [np.clip(c + rng.normal(0, scale, (REFINE_PER_CENTRE, base.shape[1])), 0, 1)
               for c in centres for scale in REFINE_SCALES]
     return np.vstack([base, *clouds])
+
+
+def _optimistic_sd(data) -> float:
+    """The pooled within-point sd's one-sided 90 % lower confidence bound."""
+    from scipy.stats import chi2
+
+    dof = int(np.maximum(data.n - 1, 0).sum())
+    sd = math.sqrt(data.pooled_var)
+    return sd * math.sqrt(dof / chi2.ppf(0.90, dof)) if dof else sd
 
 
 def _solution(space: FactorSpace, u: np.ndarray, targets, mean, sd) -> dict:
