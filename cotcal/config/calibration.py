@@ -8,7 +8,7 @@ measured value, tolerance and source. ``cotcal calibrate case CASE NAME`` runs i
 [calibration.frictions]
 description = "seed-seed frictions from the lifting-cylinder angle and the poured density"
 replicates = 3              # runs (seeds) per design point, >= 2: they measure the scatter
-max_runs = 150              # LIGGGHTS runs of one test each; a point costs one run per test
+max_runs = 150              # evaluations: one seed at one point, a run of every target's test
 [calibration.frictions.factors]      # dotted case key (as for --set) = [LOW, HIGH]
 "pairs.sesbania-sesbania.static_friction" = [0.2, 0.8]
 "pairs.sesbania-sesbania.rolling_friction" = [0.02, 0.30]
@@ -89,7 +89,8 @@ class Calibration(_Strict):
     replicates: Annotated[int, Field(ge=2, le=100)] = Field(
         3, description="runs (seeds) per design point; >= 2, they measure the scatter")
     max_runs: Annotated[int, Field(ge=8)] = Field(
-        200, description="budget: design points × replicates, verification included")
+        200, description="budget in evaluations (design points × replicates, verification "
+                         "included); each evaluation runs every target's test once")
     n_initial: Annotated[int, Field(ge=4)] | None = Field(
         None, description="points of the space-filling start [default: 4 per factor + 2]")
     batch_size: Annotated[int, Field(ge=1, le=20)] = 2
