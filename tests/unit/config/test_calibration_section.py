@@ -130,3 +130,19 @@ source = "Source 1"
     with pytest.raises(ConfigError, match=r"targets\.angle\.response = 'angle_deg'.*repose_angle_deg"):
         path.write_text(path.read_text().replace('response = "repose_angle_deg"', 'response = "angle_deg"'))
         load_case(path)
+
+
+def test_failed_runs_are_recorded_and_the_campaign_says_why(tmp_path, fake_liggghts, monkeypatch):
+    import csv
+
+    monkeypatch.setenv("FAKE_LIGGGHTS_MODE", "error")
+    out = tmp_path / "out"
+    result = CliRunner().invoke(app, ["calibrate", "case", str(SOURCE / "bounce.toml"), "--out", str(out),
+                                      "--max-runs", "8", "--jobs", "1", "--no-progress",
+                                      "--liggghts", fake_liggghts])
+    assert result.exit_code != 0
+    assert "too few design points with successful runs for target(s) apex, mass" in result.output
+    rows = list(csv.DictReader((out / "runs.csv").open()))
+    assert len(rows) == 8 and all(r["status"] == "failed" for r in rows)
+    assert all(r["reason"].startswith("bounce: ") and "Unknown command" in r["reason"] for r in rows)
+    assert all((out / r["run_dir"] / "result.json").exists() for r in rows)
