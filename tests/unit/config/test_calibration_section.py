@@ -146,3 +146,11 @@ def test_failed_runs_are_recorded_and_the_campaign_says_why(tmp_path, fake_liggg
     assert len(rows) == 8 and all(r["status"] == "failed" for r in rows)
     assert all(r["reason"].startswith("bounce: ") and "Unknown command" in r["reason"] for r in rows)
     assert all((out / r["run_dir"] / "result.json").exists() for r in rows)
+
+
+def test_a_test_value_as_factor_reaches_the_meshes_too():
+    case = load_case(DATA / "custom" / "discharge.toml")
+    variant = case_at(case, {"tests.custom.discharge.values.outlet_diameter": 0.03}, source="test")
+    test = variant.tests.custom["discharge"]
+    assert test.values["outlet_diameter"] == 0.03
+    assert test.meshes["funnel.stl"]["outlet_diameter"] == 0.03  # a "values." reference, resolved again
