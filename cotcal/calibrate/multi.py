@@ -130,8 +130,11 @@ def run_multi(out: Path, evaluate, settings: MultiSettings) -> dict:
                 outcome = look["outcome"]
                 break
             need = look["runs_needed"]
-            if need is None or need > settings.max_verify or need - len(mine) > left():
-                outcome = "futile"  # a mean outside its band, or more runs than may be spent
+            if need is None or need > settings.max_verify:
+                outcome = "futile"  # a mean outside its band, or more runs than one may take
+                break
+            if need - len(mine) > left():
+                outcome = "inconclusive"  # the budget ends before the runs it needs
                 break
             if looks >= MAX_LOOKS:
                 outcome = "inconclusive"
@@ -199,7 +202,9 @@ def run_multi(out: Path, evaluate, settings: MultiSettings) -> dict:
                        for g, t in zip(data, targets, strict=True)]
             if need is not None and all(h is not None for h in hopeful) and max(hopeful) > left():
                 status = "noise_limited"
-                solution = _solution(space, candidates[best], targets, mean[:, best], sd[:, best])
+                # the estimate: deepest inside every band and surest of it (as a verification picks)
+                est = int(np.argmin(((np.abs(mean - value) + sd) / tol).max(axis=0)))
+                solution = _solution(space, candidates[est], targets, mean[:, est], sd[:, est])
                 break
             close = np.all(np.abs(mean - value) <= tol / 2, axis=0)
             sure = close & np.all(sd <= tol / 2, axis=0)
