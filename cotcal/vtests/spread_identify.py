@@ -110,6 +110,7 @@ def identify(case: Case, results: list[dict]) -> dict[str, Any]:
     value = fit.get("value", math.nan)
     if not fit["ok"]:
         out.update(identified=False, reason=fit["reason"])
+        out["replicates_needed"] = _replicates_to_resolve(fit, ident.replicates)
     elif not lo <= value <= hi:
         out.update(identified=False, reason=(
             f"the line reaches the bench's η {condition.measured_exposed_pct:g} % at "
@@ -119,6 +120,16 @@ def identify(case: Case, results: list[dict]) -> dict[str, Any]:
                    extrapolated=bool(value < ident.levels[0] or value > ident.levels[-1]))
     out["line"] = _line(out)
     return out
+
+
+def _replicates_to_resolve(fit: dict[str, Any], per_level: int) -> int | None:
+    """Runs per level at which the measured slope would be resolved (its 95 % half-width below
+    |slope|), at the measured residual sd: se(slope) falls as 1/sqrt(n)."""
+    slope = fit.get("slope")
+    if not slope or "slope_ci95" not in fit:
+        return None
+    half = (fit["slope_ci95"][1] - fit["slope_ci95"][0]) / 2
+    return math.ceil(per_level * (half / abs(slope)) ** 2)
 
 
 def _per_level(ok: list[dict]) -> dict[str, dict[str, Any]]:
@@ -146,7 +157,11 @@ def _line(out: dict[str, Any]) -> str:
     head = (f"{out['parameter']} on {out['condition']} ({out['runs_ok']} runs at "
             f"{len(out['levels'])} levels)")
     if not out["identified"]:
-        return f"NOT IDENTIFIED: {head}: {out['reason']}"
+        need = out.get("replicates_needed")
+        return (f"NOT IDENTIFIED: {head}: {out['reason']}" + (
+            f"; at the measured slope ({fit['slope']:+.4g}) and residual sd "
+            f"({fit['residual_sd']:.2f} points) it would be resolved with ~{need} runs per level"
+            if need else ""))
     lo, hi = fit["ci95"]
     return (f"identified {out['parameter']} = {out['value']:.4g} (95 % CI {lo:.4g} … {hi:.4g}) "
             f"from {head}: η = {fit['intercept']:.1f} {fit['slope']:+.1f}·x, residual sd "

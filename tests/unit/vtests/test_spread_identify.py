@@ -77,6 +77,16 @@ def test_identify_on_the_case_inverts_at_test1_and_rounds():
     flat = identify(case, _runs({0.2682: [99.9, 99.7], 0.2982: [99.5, 99.6],
                                  0.3282: [99.2, 99.4]}))
     assert not flat["identified"] and flat["line"].startswith("NOT IDENTIFIED")
+    assert "outside the search range" in flat["line"]
+    # a slope lost in the noise (the campaign's 12 test-1 runs of 2026-12-17): not identified,
+    # and it says how many runs per level the measured slope would need to be resolved
+    noisy = identify(case, _runs({0.2682: [100.0, 100.0, 82.30, 100.0],
+                                  0.2982: [89.09, 97.13, 100.0, 97.13],
+                                  0.3282: [90.32, 78.89, 100.0, 100.0]}))
+    assert not noisy["identified"] and "not resolved" in noisy["line"]
+    half = (noisy["fit"]["slope_ci95"][1] - noisy["fit"]["slope_ci95"][0]) / 2
+    assert noisy["replicates_needed"] == math.ceil(4 * (half / abs(noisy["fit"]["slope"])) ** 2)
+    assert f"~{noisy['replicates_needed']} runs per level" in noisy["line"]
 
 
 def test_a_failed_identification_stops_the_campaign_with_a_clear_verdict(tmp_path):
