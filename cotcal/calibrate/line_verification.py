@@ -18,11 +18,17 @@ clipped to the sampled range. Its mean is estimated by the line at s*, with the 
 standard error ``σ̂·sqrt(1/N + (s* − s̄)²/S_ss)`` and Student's t with the residual dof N − 2. With
 s* within a few tenths of the design centre this is within ~10 % of σ²/N, so the confirmation
 costs about (z·σ/tol)² runs (N*) whatever the candidate's bias. When the design's centre is off
-target with confidence (the line's interval there excludes the target), the slope is 2 standard
-errors from zero and the crossing lies more than half a span away, the levels move along the line
-towards it, one span at a time, at most :data:`MAX_MOVES` times; every run already made is kept
-(they stay on the line) and as new runs accrue s̄ approaches s*, so the lever term shrinks back
-towards σ²/N. Choosing levels from earlier runs keeps least squares valid: the design is
+target with confidence (the line's interval there excludes the target), the crossing lies more
+than half a span away and the slope has the surrogate's sign (the line runs up its gradient), the
+levels move along the line towards it, one span at a time, at most :data:`MAX_MOVES` times. The
+slope need not be significant to move one span: the sign of the centre's offset and the
+surrogate's already say which way (cotton seed 2, slope 1.6°/step at sd 16.7°: a 2-standard-error
+slope took 627 runs at the first levels); only a "rejected" (the crossing outside the box) needs a
+slope :data:`MOVE_SLOPE_SE` standard errors from zero. Every run already made is kept (they stay
+on the line); after a move each chunk's runs go where they bring s̄ closest to the crossing
+(:func:`_allocate`), so the lever term shrinks back towards σ²/N instead of the runs before the
+move holding s̄ back (seed 2 before: 1658 runs, s̄ ≈ 1.0 against s* = 2.53, an interval 1.6×
+wider than σ/√N, `budget_exhausted`). Choosing levels from earlier runs keeps least squares valid: the design is
 predictable from the past (Lai & Wei 1982). (Cotton, seed 0, with the levels fixed: a candidate
 2.6° off, its crossing a step away, the lever 2.5×, 1488 runs without a decision; seed 1, with
 moves of two steps on a 2-σ slope: a jump onto a cliff, 34° against 48° a quarter step away.)
@@ -259,7 +265,8 @@ def verify_along_line(run_levels: Callable[[list[tuple[float, int]]], list[tuple
         room = (min(budget, settings.max_runs) - spent) // len(levels)  # the cap is never passed
         if room < settings.min_per_level:
             break
-        ask = [(s, min(per_level, room)) for s in levels]
+        ask = _allocate(levels, min(per_level, room) * len(levels), s_all[inside],
+                        fit.crossing if fit is not None and moves else None, settings.min_per_level)
         outcome = "inconclusive"
         for s, angles in run_levels(ask):
             angles = angles[np.isfinite(angles)]
@@ -297,12 +304,14 @@ def verify_along_line(run_levels: Callable[[list[tuple[float, int]]], list[tuple
             continue
         # the design's centre is off target with confidence and the crossing more than half a
         # span away: move the levels towards it (one span at a time), keeping the runs made
-        # (they are on the same line); the lever (s* − s̄)² then shrinks as runs accrue
+        # (they are on the same line); the lever (s* − s̄)² then shrinks as runs accrue. One span
+        # needs only the slope's sign to agree with the surrogate's; leaving the line needs a sure slope
         centre_mean, centre_half = fit.at(centre)
+        sure = abs(fit.slope) > MOVE_SLOPE_SE * fit.slope_se
         off = abs(fit.crossing - centre) > 0.5 * span and abs(centre_mean - target) > centre_half \
-            and abs(fit.slope) > MOVE_SLOPE_SE * fit.slope_se
+            and (sure or fit.slope * line.slope_deg > 0)
         beyond = not s_fit.min() - 0.5 * span <= fit.crossing <= s_fit.max() + 0.5 * span
-        if off and (not line.s_min <= fit.crossing <= line.s_max or (moves >= MAX_MOVES and beyond)):
+        if off and sure and (not line.s_min <= fit.crossing <= line.s_max or (moves >= MAX_MOVES and beyond)):
             outcome = "rejected"  # the target is not on this line inside the box, or not near
             break
         if off and moves < MAX_MOVES:
@@ -344,6 +353,36 @@ def _levels(centre: float, span: float, line: Line) -> list[float]:
     """c − span, c, c + span, squeezed into the box if the line is shorter there."""
     lo, hi = max(line.s_min, centre - span), min(line.s_max, centre + span)
     return sorted({round(lo, 6), round((lo + hi) / 2, 6), round(hi, 6)})
+
+
+def _allocate(levels: list[float], total: int, s_old: np.ndarray, crossing: float | None,
+              min_per_level: int) -> list[tuple[float, int]]:
+    """Split a chunk of ``total`` runs over ``levels`` so that the line's interval at its present
+    crossing (clipped to the levels) is as narrow as these runs can make it.
+
+    The variance there is σ²·(1/N + (s* − s̄)²/S_ss): 1/N is the same wherever a run goes, the lever
+    term is not. After a move, the runs made before it sit on one side of the crossing and pull s̄
+    away from s*, so equal shares on the new levels leave the interval up to ~2.6× wider than σ²/N
+    (cotton seed 2: 1658 runs, s̄ 1.0 against s* 2.53). Each run goes to the level that lowers the
+    lever most, after ``min_per_level`` on every level (pure error for the lack-of-fit test). The
+    split depends on past runs only, so least squares stays valid (a predictable design)."""
+    if crossing is None or not math.isfinite(crossing) or total < len(levels) * min_per_level:
+        return [(s, total // len(levels)) for s in levels]
+    aim = float(np.clip(crossing, min(levels), max(levels)))
+    counts = dict.fromkeys(levels, min_per_level)
+    n = s_old.size + min_per_level * len(levels)
+    s1 = float(s_old.sum()) + min_per_level * sum(levels)
+    s2 = float(np.sum(s_old**2)) + min_per_level * sum(v * v for v in levels)
+
+    def lever(n: int, s1: float, s2: float) -> float:
+        sss = s2 - s1 * s1 / n
+        return (aim - s1 / n) ** 2 / sss if sss > 1e-12 else math.inf
+
+    for _ in range(total - min_per_level * len(levels)):
+        best = min(levels, key=lambda v: lever(n + 1, s1 + v, s2 + v * v))
+        counts[best] += 1
+        n, s1, s2 = n + 1, s1 + best, s2 + best * best
+    return list(counts.items())
 
 
 def _runs(value: float) -> str:
