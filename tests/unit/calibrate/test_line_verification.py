@@ -132,3 +132,33 @@ def test_the_cap_is_never_exceeded():
     run_levels, _ = simulate(bias=0.0, slope=1.9, sd=3.0, seed=5)
     record = verify_along_line(run_levels, LINE, settings(3.0, max_runs=20), budget=2000)
     assert record["runs"] <= 20 and record["outcome"] in ("inconclusive", "confirmed")
+
+
+def test_a_noisy_line_far_from_its_crossing_confirms_within_about_n_star():
+    """Cotton seed 2's line: slope 1.6°/step at sd 16.7° (N* ≈ 1190), the crossing 2.5 steps from the
+    candidate, 1664 runs left. A 2-standard-error slope took ~650 runs before the first move, and
+    the runs before the moves held s̄ far from s*: 15 of 60 confirmed. Moving on the slope's sign
+    and placing the runs after a move where they pull s̄ to the crossing: about N* runs."""
+    sd = 16.7
+    n_star = (1.96 * sd / TOL) ** 2
+    confirmed, runs = 0, []
+    for seed in range(20):
+        run_levels, theta = simulate(bias=-4.0, slope=1.6, sd=sd, seed=300 + seed)
+        record = verify_along_line(run_levels, LINE, settings(11.0), budget=1664, guard_sd=11.0,
+                                   guard_dof=300)
+        confirmed += record["outcome"] == "confirmed"
+        runs.append(record["runs"])
+        assert record["moves"] >= 1
+    assert confirmed >= 16
+    assert np.median(runs) <= 1.2 * n_star
+
+
+def test_after_a_move_the_runs_pull_the_design_mean_to_the_crossing():
+    from cotcal.calibrate.line_verification import _allocate
+
+    before = np.repeat([-1.0, 0.0, 1.0], 100)  # s̄ = 0, the crossing at 2.4
+    ask = dict(_allocate([1.0, 2.0, 3.0], 60, before, 2.4, 2))
+    assert sum(ask.values()) == 60 and min(ask.values()) >= 2
+    assert ask[3.0] > ask[2.0] >= ask[1.0]  # the far level gets most
+    equal = dict(_allocate([1.0, 2.0, 3.0], 60, before, None, 2))
+    assert set(equal.values()) == {20}
