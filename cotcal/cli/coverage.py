@@ -8,14 +8,26 @@ from typing import Annotated
 
 import typer
 
-from cotcal.cli.common import JsonOpt, emit_json, handle_errors
+from cotcal.cli.common import JsonOpt, LiggghtsOpt, SetOpt, emit_json, handle_errors, runner_settings
 
 
 @handle_errors
 def coverage(
     twins: Annotated[int | None, typer.Option(
-        min=4, help="twin experiments, split evenly over the surfaces [default: 200 (fast tier), "
-                    "8 (--smoke)]")] = None,
+        min=1, help="twin experiments, split evenly over the surfaces [default: 200 (fast tier), "
+                    "8 (--smoke), 10 (--real)]")] = None,
+    real: Annotated[Path | None, typer.Option(
+        "--real", help="the real tier: LIGGGHTS twins (`cotcal twin repose`) of this case file at "
+                       "truths drawn from its factor box; resumable")] = None,
+    truth_seed: Annotated[int, typer.Option(
+        min=0, help="--real: numpy seed of the truths (the README's tiers: 2317 cotton, 2318 "
+                    "sesbania)")] = 0,
+    cohesion_max: Annotated[float | None, typer.Option(
+        help="--real: draw k below this, J/m³ (e.g. cotton's sinking ceiling, 1150) [default: the "
+             "box's top]")] = None,
+    jobs: Annotated[int, typer.Option(min=1, help="--real: LIGGGHTS runs in parallel")] = 1,
+    set_: SetOpt = None,
+    liggghts: LiggghtsOpt = None,
     smoke: Annotated[bool, typer.Option(
         "--smoke", help="the small tier of `make test`: 8 twins, 160-run budgets (seconds)")] = False,
     surface: Annotated[list[str] | None, typer.Option(
@@ -23,8 +35,10 @@ def coverage(
     seed: Annotated[int, typer.Option(min=0, help="seed of the truths and of every run's scatter")] = 0,
     max_runs: Annotated[int | None, typer.Option(
         min=40, help="run budget of each twin's calibration [default: the tier's]")] = None,
-    out: Annotated[Path, typer.Option(help="directory for coverage.json and rank_histogram.png")
-                   ] = Path("campaigns/coverage"),
+    out: Annotated[Path | None, typer.Option(
+        help="directory for coverage.json and rank_histogram.png (--real: coverage-real.json, .csv, "
+             ".md and twin<i>/) [default: campaigns/coverage, campaigns/<case>/coverage-real-s<seed>]")
+                   ] = None,
     progress: Annotated[bool, typer.Option(help="one line per twin on stderr")] = True,
     json_out: JsonOpt = False,
 ) -> None:
@@ -47,9 +61,21 @@ def coverage(
     calibration): flat = calibrated, U-shaped = too narrow, a hump = too wide.
     OUT/coverage.json (--json prints it) has every twin. Exit status 0 goal met, 1 not met.
 
+    The real tier (--real CASE): N LIGGGHTS twins, twin i at the i-th truth drawn uniformly from
+    the case's free factors (numpy seed --truth-seed, 4 decimals) with campaign seed i % 10, one
+    at a time. OUT/twin<i>.json marks twin i done (a rerun skips it after checking its truth;
+    --twins can grow). OUT/coverage-real.json/.csv/.md: per twin truth, verdict, status, per
+    factor range / identified / holds, runs and wall/CPU time; per factor the share of truths
+    inside with its Clopper–Pearson interval (a refused twin, no usable target, is left out).
+    Exit status 0 every range holds its truth, 1 otherwise.
+
     \b
     Example: cotcal coverage --twins 40 --out /tmp/coverage
+             cotcal coverage --real cases/sesbania.toml --twins 10 --truth-seed 2318
     """
+    if real is not None:
+        return _real_tier(real, twins or 10, truth_seed, cohesion_max, jobs, list(set_ or []),
+                          liggghts, max_runs, out, progress, json_out)
     from cotcal.calibrate.coverage import FAST, SMOKE, SURFACES, run_coverage
     from cotcal.errors import ConfigError
 
@@ -57,6 +83,9 @@ def coverage(
     unknown = [s for s in surfaces if s not in SURFACES]
     if unknown:
         raise ConfigError(f"--surface {', '.join(unknown)}: expected one of {', '.join(SURFACES)}")
+    if twins is not None and twins < 4:
+        raise ConfigError(f"--twins {twins}: the fast tier needs at least 4 (one per surface)")
+    out = out or Path("campaigns/coverage")
     tier = SMOKE if smoke else FAST
     tier = replace(tier, seed=seed, **({"n_twins": twins} if twins else {}),
                    **({"max_runs": max_runs} if max_runs else {}))
@@ -89,3 +118,32 @@ def print_table(result: dict, echo) -> None:
              f"   {row['identified']:>5}       {by}")
     echo(f"  calibrations: {result['statuses']}; {result['cpu_s']} CPU-s, {result['wall_s']} s wall; "
          f"goal {'met' if result['goal_met'] else 'NOT met'}")
+
+
+def _real_tier(case: Path, twins: int, truth_seed: int, cohesion_max: float | None, jobs: int,
+               overrides: list[str], liggghts: str | None, max_runs: int | None, out: Path | None,
+               progress: bool, json_out: bool) -> None:
+    from cotcal.calibrate.coverage_real import run_real_coverage
+    from cotcal.config import load_case
+    from cotcal.pipeline import LocalExecutor
+
+    loaded = load_case(case, overrides)
+    settings = runner_settings(loaded, liggghts)
+    out = out or Path("campaigns") / loaded.case.name / f"coverage-real-s{truth_seed}"
+
+    def report(row: dict, resumed: bool) -> None:
+        holds = " ".join(f"{f[:4]}={'in' if r['inside'] else 'OUT'}" for f, r in row["factors"].items())
+        typer.echo(f"[coverage --real] twin {row['index']}{' (done before)' if resumed else ''}: "
+                   f"{row['verdict']}, {row['status']} after {row['calibration_runs']} runs, "
+                   f"{row['wall_s']} s; {holds}", err=True)
+
+    result = run_real_coverage(case, overrides, twins, truth_seed, out, settings, LocalExecutor(jobs),
+                               cohesion_max=cohesion_max, max_runs=max_runs,
+                               progress=report if progress else None)
+    if json_out:
+        emit_json({k: v for k, v in result.items() if k != "twins"} | {"out_dir": str(out)})
+    else:
+        typer.echo((out / "coverage-real.md").read_text())
+        typer.echo(f"  → {out}/coverage-real.json, .csv, .md")
+    if any(c["inside"] < c["n"] for c in result["coverage"].values()):
+        raise typer.Exit(1)
