@@ -97,6 +97,9 @@ def load_record(out: Path, index: int, truth: dict[str, float]) -> dict | None:
         raise ConfigError(f"{path}: its truth {drawn} is not twin {index}'s draw {truth}; this "
                           "directory holds another tier (other case, --truth-seed or "
                           "--cohesion-max): use another --out")
+    if "summary" not in record and "refused" not in record:  # the first scripts kept stderr only
+        record |= {"refused": record.get("stderr", "").strip().removeprefix("error: "),
+                   "verdict": "refused"}
     return record
 
 

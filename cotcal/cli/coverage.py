@@ -132,7 +132,8 @@ def _real_tier(case: Path, twins: int, truth_seed: int, cohesion_max: float | No
     out = out or Path("campaigns") / loaded.case.name / f"coverage-real-s{truth_seed}"
 
     def report(row: dict, resumed: bool) -> None:
-        holds = " ".join(f"{f[:4]}={'in' if r['inside'] else 'OUT'}" for f, r in row["factors"].items())
+        holds = row["refused"] or " ".join(f"{f[:4]}={'in' if r['inside'] else 'OUT'}"
+                                           for f, r in row["factors"].items())
         typer.echo(f"[coverage --real] twin {row['index']}{' (done before)' if resumed else ''}: "
                    f"{row['verdict']}, {row['status']} after {row['calibration_runs']} runs, "
                    f"{row['wall_s']} s; {holds}", err=True)
