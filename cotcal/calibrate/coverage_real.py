@@ -216,11 +216,16 @@ def _g(v, digits: int = 4) -> str:
     return "–" if v is None else f"{v:.{digits}g}"
 
 
+#: Short names for the table's columns.
+SYMBOL = {"restitution": "e", "rolling_friction": "μr", "static_friction": "μs",
+          "cohesion_energy_density": "k"}
+
+
 def markdown(result: dict) -> str:
     """The README's rows: one line per twin, then per-factor coverage."""
     factors = list(result["coverage"])
     lines = ["| twin (seed) | truth | verdict | status | " + " | ".join(
-        f"{f}: 90 % range (share of box), holds" for f in factors)
+        f"{SYMBOL.get(f, f)}: 90 % range (share of box), holds" for f in factors)
         + " | runs (target + calibration) | wall / CPU s |",
         "|" + "---|" * (6 + len(factors))]
     for r in result["twins"]:
@@ -235,7 +240,7 @@ def markdown(result: dict) -> str:
                          f"({'–' if frac is None else f'{frac:.0%}'}"
                          f"{'' if fr['identified'] else ', not identified'}), "
                          f"{'yes' if fr['inside'] else '**no**'}")
-        truth = ", ".join(f"{_g(v)}" for v in r["truth"].values())
+        truth = ", ".join(f"{SYMBOL.get(f, f)} {_g(v)}" for f, v in r["truth"].items())
         runs = "–" if r["refused"] else f"{r['target_runs']} + {r['calibration_runs']}"
         lines.append(f"| {r['index']} ({r['seed']}) | {truth} | {r['verdict']} | {r['status']} | "
                      + " | ".join(cells) + f" | {runs} | {_g(r['wall_s'], 5)} / {_g(r['cpu_s'], 5)} |")
