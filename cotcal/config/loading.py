@@ -195,7 +195,12 @@ def case_with(case: Case, overrides: Mapping[str, Any], *, source: str) -> Case:
     """A copy of ``case`` with dotted-key ``overrides`` applied and validated again (a variant of
     the case inside a campaign, e.g. a sensitivity check's wrong parameters); ``source`` names
     where the overrides come from in the error message."""
-    data = case.model_dump(mode="python")
+    return _variant(case, case.model_dump(mode="python"), overrides, source)
+
+
+def _variant(case: Case, data: dict, overrides: Mapping[str, Any], source: str) -> Case:
+    """``data`` (a copy of the case's) with ``overrides`` applied, validated, and stamped with
+    the case's path and a hash of the case and the overrides."""
     for key, value in overrides.items():
         _apply_override(data, _orient_pair_keys(data, key), value, source)
     try:
@@ -218,17 +223,8 @@ def case_at(case: Case, overrides: Mapping[str, Any], *, source: str) -> Case:
     if raw is None:
         return case_with(case, overrides, source=source)
     data = copy.deepcopy(raw)
-    for key, value in overrides.items():
-        _apply_override(data, _orient_pair_keys(data, key), value, source)
-    try:
-        variant = Case.model_validate(data)
-    except ValidationError as err:
-        problems = [_describe_error(e) for e in err.errors()]
-        raise ConfigError(f"{source}: " + " ".join(problems[:5])) from None
-    object.__setattr__(variant, "_path", case_path(case))
+    variant = _variant(case, data, overrides, source)
     object.__setattr__(variant, "_raw", data)
-    digest = hashlib.sha1((case_hash(case) + json.dumps(dict(overrides), sort_keys=True)).encode())
-    object.__setattr__(variant, "_hash", digest.hexdigest())
     return variant
 
 
