@@ -101,7 +101,7 @@ def headline(stage: str, summary: dict) -> tuple[bool, str]:
     ident = summary.get("identification")
     if ident:  # the spread protocol: what was identified, what was predicted
         line += f" — {ident['line']}"
-        if summary.get("predicted_conditions"):
+        if summary.get("predicted_conditions") and not ident.get("skipped"):
             line += (f"; predicted (never refitted): "
                      f"{', '.join(summary['predicted_conditions'])}")
     if (summary.get("validation") or {}).get("line"):  # the spread validation's verdict
