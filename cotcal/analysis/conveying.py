@@ -82,7 +82,7 @@ def conveying_estimate(frequency_hz: float, amplitude_m: float, stroke_deg: floa
             if stick:
                 vx = vxp1
             else:
-                rel = vx - ax_floor_velocity(ah, omega, t_mid)
+                rel = vx - floor_velocity_x(ah, omega, t_mid)
                 direction = -math.copysign(1.0, rel) if rel != 0.0 else math.copysign(1.0, axp)
                 vx_new = vx + direction * friction * normal * dt
                 if (vx_new - vxp1) * direction >= 0.0 and abs(axp) <= friction * normal:
@@ -107,6 +107,6 @@ def conveying_estimate(frequency_hz: float, amplitude_m: float, stroke_deg: floa
                              counts["rest"] / n, counts["slide"] / n, counts["flight"] / n)
 
 
-def ax_floor_velocity(ah: float, omega: float, t: float) -> float:
+def floor_velocity_x(ah: float, omega: float, t: float) -> float:
     """Horizontal floor velocity at time t."""
     return ah * omega * math.cos(omega * t)
