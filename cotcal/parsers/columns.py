@@ -25,8 +25,10 @@ def _columns_fast(text: str, names: list[str]) -> dict[str, np.ndarray] | None:
     and ``np.loadtxt``, which also give the errors. Both parsers round every value correctly,
     so the arrays are the same (``tests/unit/parsers/test_log_columns.py``)."""
     start = text.find("\n") + 1
-    if start == 0 or len(text) - start < _FAST_MIN_CHARS or "#" in text[start:] \
-            or "\n\n" in text[start:] or not text.isascii() or any(c in text for c in _OTHER_BREAKS):
+    # the checks search in place (no copy of the body: a drop run's is 120 kB)
+    if start == 0 or len(text) - start < _FAST_MIN_CHARS or text.find("#", start) >= 0 \
+            or text.find("\n\n", start) >= 0 or not text.isascii() \
+            or any(c in text for c in _OTHER_BREAKS):
         return None
     import pandas as pd  # only once the body is large: light commands never import it
 
@@ -39,7 +41,10 @@ def _columns_fast(text: str, names: list[str]) -> dict[str, np.ndarray] | None:
     rows = text.count("\n", start) + (not text.endswith("\n"))
     if frame.shape != (rows, len(names)):
         return None
-    return {name: frame[column].to_numpy(dtype=np.float64) for name, column in zip(names, frame.columns, strict=True)}
+    # one (columns, rows) array, each column a contiguous row of it: a third of the per-column
+    # Series look-ups' cost
+    table = np.ascontiguousarray(frame.to_numpy(dtype=np.float64).T)
+    return dict(zip(names, table, strict=True))
 
 
 def parse_columns(text: str, source: str = "<text>") -> dict[str, np.ndarray]:

@@ -148,12 +148,28 @@ def best_of(n: int, fn) -> float:
 #: A/B pairs per ratio row: the machine's speed drifts by tens of per cent within a minute when
 #: other work shares it, so bare and cotcal are timed in turn (ABBA...) and the ratio is the
 #: median of the pairs' ratios, with its range: not a best-of-3 of each taken minutes apart.
-PAIRS = int(os.environ.get("BENCH_PAIRS", "7"))
+PAIRS = int(os.environ.get("BENCH_PAIRS", "11"))
+
+
+def median_interval(values, confidence: float = 0.95) -> list[float] | None:
+    """Distribution-free interval of the median: the order statistics ``(k, n + 1 - k)``, with
+    the largest ``k`` whose coverage ``1 - 2 P(Binom(n, 1/2) < k)`` is still ``>= confidence``
+    (n = 11 at 95 %: the 2nd and 10th, 98.8 %). None below n = 6, where no pair covers 95 %."""
+    from scipy.stats import binom
+
+    ordered = sorted(values)
+    n = len(ordered)
+    best = None
+    for k in range(1, n // 2 + 1):
+        if 1.0 - 2.0 * binom.cdf(k - 1, n, 0.5) >= confidence:
+            best = k
+    return None if best is None else [ordered[best - 1], ordered[n - best]]
 
 
 def paired(rows: Rows, key: str, bare, cotcal, runs: int, pairs: int = PAIRS) -> None:
     """Rows ``key_bare_s``, ``key_cotcal_s`` (medians) and ``key_ratio`` (median of the pair
-    ratios cotcal/bare, with ``key_ratio_range``) from alternating runs of the two callables.
+    ratios cotcal/bare, with ``key_ratio_range`` and ``key_ratio_ci95``, the median's
+    distribution-free 95 % interval) from alternating runs of the two callables.
 
     CPU beside the wall time, which another load on the machine inflates: ``key_cpu_ratio``,
     the median pair ratio of the CPU of the process trees (cotcal: its process and children;
@@ -176,6 +192,8 @@ def paired(rows: Rows, key: str, bare, cotcal, runs: int, pairs: int = PAIRS) ->
     rows[f"{key}_cotcal_s"] = round(statistics.median(y[0] for y in b), 3)
     rows[f"{key}_ratio"] = round(statistics.median(ratios), 3)
     rows[f"{key}_ratio_range"] = [round(min(ratios), 3), round(max(ratios), 3)]
+    interval = median_interval(ratios)
+    rows[f"{key}_ratio_ci95"] = None if interval is None else [round(v, 3) for v in interval]
     rows[f"{key}_cpu_ratio"] = round(statistics.median(y[1] / x[1] for x, y in zip(a, b, strict=True)), 3)
     rows[f"{key}_cpu_extra_ms_per_run"] = round(
         1e3 * statistics.median(y[1] - x[1] for x, y in zip(a, b, strict=True)) / runs, 2)
