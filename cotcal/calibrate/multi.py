@@ -35,18 +35,17 @@ import numpy as np
 
 from cotcal.calibrate.family import DENSER
 from cotcal.calibrate.multi_family import family_of, fit_target, verification_look
+from cotcal.calibrate.sequential import SEED_OFFSET, SEED_STRIDE, check_budget
 from cotcal.calibrate.surrogate import Surrogate
 from cotcal.calibrate.targets import FactorSpace, TargetSpec, group_target
 from cotcal.calibrate.verification import replicates_needed
 from cotcal.errors import StatsError
 from cotcal.workspace import CampaignLock, write_json_atomic
 
-#: Seed indices of these campaigns start here, SEED_STRIDE per campaign seed: the block of the
-#: repose sequential strategy (another campaign: sharing seeds with it is harmless), disjoint from
-#: ``cotcal simulate``'s (1 500 000 …, a twin's truth). Not higher: a repose run's seed window must
-#: stay below 2^31 (:data:`cotcal.simulate.SEED_OFFSET`).
-SEED_OFFSET = 1_000_000
-SEED_STRIDE = 50_000
+# Seed indices: SEED_OFFSET + SEED_STRIDE per campaign seed, the block of the repose sequential
+# strategy (another campaign: sharing seeds with it is harmless), disjoint from ``cotcal
+# simulate``'s (1 500 000 …, a twin's truth). Not higher: a repose run's seed window must stay
+# below 2^31 (:data:`cotcal.simulate.SEED_OFFSET`).
 #: A verification looks at its data at most this often (each look is a chance of a false
 #: confirmation; few looks keep that near the stated level).
 MAX_LOOKS = 4
@@ -78,13 +77,8 @@ def run_multi(out: Path, evaluate, settings: MultiSettings) -> dict:
 
     space, targets = settings.space, list(settings.targets)
     d = len(space.keys)
-    if not 0 <= settings.seed < 10 or settings.max_runs > SEED_STRIDE:
-        raise StatsError(f"--seed {settings.seed} / max_runs {settings.max_runs}: expected a seed 0 … 9 "
-                         f"and at most {SEED_STRIDE} runs")
-    if settings.n_initial * settings.replicates > settings.max_runs:
-        raise StatsError(f"the space-filling start ({settings.n_initial} points × {settings.replicates} "
-                         f"replicates) needs more than max_runs = {settings.max_runs}; raise max_runs "
-                         "or lower replicates / n_initial")
+    check_budget(settings.seed, settings.max_runs, settings.n_initial, settings.replicates,
+                 budget_name="max_runs", start_names="replicates / n_initial")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     base = candidates = qmc.Sobol(d=d, seed=settings.seed + 1).random(settings.n_candidates)

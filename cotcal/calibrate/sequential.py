@@ -71,6 +71,21 @@ SEED_OFFSET = 1_000_000
 SEED_STRIDE = 50_000
 
 
+def check_budget(seed: int, max_runs: int, n_initial: int, replicates: int, *,
+                 budget_name: str = "--max-runs", start_names: str = "--replicates") -> None:
+    """The checks every sequential loop makes of its seed and budget before it runs anything:
+    a campaign seed 0 … 9 (each owns a block of SEED_STRIDE insertion seeds) and a budget that
+    holds the space-filling start. ``budget_name``/``start_names``: how the caller's user sets
+    them (a command-line flag, or a key of the case's ``[calibration.<name>]``)."""
+    if not 0 <= seed < 10 or max_runs > SEED_STRIDE:
+        raise StatsError(f"--seed {seed} / {budget_name} {max_runs}: expected a seed 0 … 9 and at "
+                         f"most {SEED_STRIDE} runs (each campaign seed owns a block of insertion seeds)")
+    if n_initial * replicates > max_runs:
+        raise StatsError(f"the space-filling start ({n_initial} points × {replicates} replicates) "
+                         f"needs more runs than {budget_name} {max_runs}; raise {budget_name} or "
+                         f"lower {start_names}")
+
+
 def run_sequential(out: Path, evaluate: Evaluator, settings: SequentialSettings, *,
                    pair: str = "particle-particle") -> dict:
     """Run the loop in ``out`` (resumable: every run goes through the point store).
@@ -83,13 +98,7 @@ def run_sequential(out: Path, evaluate: Evaluator, settings: SequentialSettings,
     if settings.replicates < 2:
         raise StatsError("--strategy sequential needs >= 2 replicates per point (they measure the "
                          "scatter the surrogate is told about)")
-    if not 0 <= settings.seed < 10 or settings.max_runs > SEED_STRIDE:
-        raise StatsError(f"--seed {settings.seed} / --max-runs {settings.max_runs}: expected a seed 0 … 9 "
-                         f"and at most {SEED_STRIDE} runs (each campaign seed owns a block of insertion seeds)")
-    if settings.n_initial * settings.replicates > settings.max_runs:
-        raise StatsError(f"the space-filling start ({settings.n_initial} points × {settings.replicates} "
-                         f"replicates) needs more runs than --max-runs {settings.max_runs}; raise "
-                         "--max-runs or lower --replicates")
+    check_budget(settings.seed, settings.max_runs, settings.n_initial, settings.replicates)
     active = active_factors(settings.bounds)
     if not active.any():
         raise StatsError("every repose factor is held fixed (LOW = HIGH in [tests.repose.factors]): "
