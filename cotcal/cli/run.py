@@ -14,7 +14,8 @@ from cotcal.cli.common import CaseArg, JsonOpt, LiggghtsOpt, SetOpt, UseOpt, emi
 @handle_errors
 def plan(case: CaseArg,
          test: Annotated[str, typer.Argument(help="virtual test: drop | incline | roll | repose | "
-                                                  "spread, or one of the case's [tests.custom.<name>]")],
+                                                  "spread, or one of the case's [tests.custom.<name>]; "
+                                                  "or calibration.NAME, a [calibration.NAME] the case declares")],
          set_: SetOpt = None, json_out: JsonOpt = False,
          strategy: Annotated[str, typer.Option(
              help="repose only: paper | sequential (`cotcal calibrate repose --strategy`)")] = "paper",
@@ -30,20 +31,33 @@ def plan(case: CaseArg,
     replicates and time step; wall time and disk when the section gives expected_particles and
     simulated_time (else nan).
 
+    calibration.NAME: what `cotcal calibrate case CASE NAME` costs at the most: every test its
+    targets name, a run each per evaluation, max_runs evaluations (and what a twin adds).
+
     Example: cotcal plan cases/cotton.toml drop;
-    cotcal plan cases/cotton.toml repose --strategy sequential --noise-sd 14.5
+    cotcal plan cases/cotton.toml repose --strategy sequential --noise-sd 14.5;
+    cotcal plan cases/examples/sesbania-bench/sesbania-bench.toml calibration.frictions
     """
     from cotcal.campaign import plan_test
     from cotcal.config import load_case
     from cotcal.errors import ConfigError
 
-    if strategy not in ("paper", "sequential") or (strategy == "sequential" and test != "repose"):
+    declared = test.startswith("calibration.")  # it says itself what a --strategy there means
+    if strategy not in ("paper", "sequential") or (strategy == "sequential" and test != "repose"
+                                                    and not declared):
         raise ConfigError(f"--strategy {strategy!r} for {test}: expected 'paper', or 'sequential' with "
                           "the repose test (the other tests are sweeps)")
     loaded = load_case(case, set_)
     notes: list[str] = []
     terms = None
-    if strategy == "sequential":
+    if declared:
+        from cotcal.calibrate.multi_plan import plan_calibration
+
+        if strategy != "paper":
+            raise ConfigError(f"--strategy {strategy!r} for {test}: a declared calibration has one "
+                              "strategy, the sequential one; leave --strategy out")
+        rows, notes = plan_calibration(loaded, test.removeprefix("calibration."))
+    elif strategy == "sequential":
         from cotcal.calibrate.sequential_plan import plan_notes, stage_run_counts
         from cotcal.vtests import get_test
 
@@ -64,7 +78,9 @@ def plan(case: CaseArg,
                "est_cpu_s": total_cpu, "est_wall_s": wall, "jobs": jobs,
                "est_disk_mb": sum(r["runs"] * r["disk_mb_per_run"] for r in rows)}
     if terms is not None:
-        payload.update({"strategy": strategy, "verification": terms, "notes": notes})
+        payload.update({"strategy": strategy, "verification": terms})
+    if notes:
+        payload["notes"] = notes
     if json_out:
         emit_json(payload)
         return
@@ -87,7 +103,7 @@ def plan(case: CaseArg,
     console.print(f"{total_runs} runs, ≈ {total_cpu:.0f} CPU-s, ≈ {wall:.0f} s wall "
                   f"({wall / 3600:.2f} h) on {jobs} cores, ≈ {payload['est_disk_mb']:.1f} MB on disk")
     for note in notes:
-        console.print(note)
+        console.print(note, markup=False, highlight=False)  # "[calibration.x]" is no markup
 
 
 @handle_errors

@@ -104,6 +104,27 @@ def test_plan_and_run_know_the_case_defined_test(case_dir):
     assert refused.exit_code == 2 and "cotcal calibrate case" in refused.output
 
 
+def test_plan_prices_a_declared_calibration_at_its_budget(case_dir):
+    import json
+
+    case = str(case_dir / "bounce.toml")
+    result = CliRunner().invoke(app, ["plan", case, "calibration.bounce", "--json"])
+    assert result.exit_code == 0, result.output
+    payload = json.loads(result.stdout)
+    (row,) = payload["setups"]
+    one_run = CliRunner().invoke(app, ["plan", case, "bounce", "--json"])
+    alone = json.loads(one_run.stdout)["setups"][0]
+    # max_runs evaluations of the one test, each at the test's own cost of a run
+    assert row["setup"] == "bounce" and row["runs"] == payload["total_runs"] == 40
+    assert row["est_wall_s_per_run"] == alone["est_wall_s_per_run"]
+    assert payload["est_cpu_s"] == 40 * alone["est_wall_s_per_run"]
+    assert "4 points × 2 replicates" in payload["notes"][0]
+    missing = CliRunner().invoke(app, ["plan", case, "calibration.other"])
+    assert missing.exit_code == 2 and "no [calibration.other] section" in missing.output
+    strategy = CliRunner().invoke(app, ["plan", case, "calibration.bounce", "--strategy", "sequential"])
+    assert strategy.exit_code == 2 and "leave --strategy out" in strategy.output
+
+
 def test_the_repose_test_is_a_target_and_takes_its_factors_from_the_pair(tmp_path):
     from cotcal.calibrate.targets import CaseEvaluator, calibration_targets
     from tests.conftest import ROOT
