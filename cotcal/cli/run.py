@@ -92,11 +92,12 @@ def plan(case: CaseArg,
     table.add_column("quantity")
     for row in rows:
         table.add_column(str(row.get("setup", "")), justify="right")
-    for key in rows[0]:
+    # every row's quantities (a calibration's tests have different ones), blank where a row has none
+    for key in dict.fromkeys(k for row in rows for k in row):
         if key == "setup":
             continue
         table.add_row(key.replace("_", " "),
-                      *[f"{r.get(key):.4g}" if isinstance(r.get(key), float) else str(r.get(key))
+                      *[f"{r[key]:.4g}" if isinstance(r.get(key), float) else str(r.get(key, ""))
                         for r in rows])
     console = Console()
     console.print(table)
