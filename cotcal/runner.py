@@ -156,6 +156,21 @@ def launch_env(settings: RunnerSettings, session_tmp: str, base: dict[str, str] 
     return env
 
 
+#: Memory-backed: a directory made and removed there costs microseconds, where on a busy disk's
+#: journal an ``rmdir`` waited 4 ms (measured on ext4 with other runs writing dumps), on the
+#: path between a run and its result.
+MEMORY_TMP = "/dev/shm"
+
+
+@functools.cache
+def session_parent() -> str | None:
+    """Where the per-run MPI session directories go: the user's TMPDIR if set, else
+    :data:`MEMORY_TMP` when it is a writable directory, else the system default (None)."""
+    if os.environ.get("TMPDIR"):
+        return None  # tempfile's default follows TMPDIR
+    return MEMORY_TMP if os.path.isdir(MEMORY_TMP) and os.access(MEMORY_TMP, os.W_OK | os.X_OK) else None
+
+
 def tail(text: str, lines: int = LOG_TAIL_LINES) -> str:
     return "\n".join(text.rstrip("\n").splitlines()[-lines:])
 
@@ -187,7 +202,8 @@ def _run_once(run_dir: Path, settings: RunnerSettings) -> RunRecord:
         # MPI session directory removed) after the core is given back
         out = files.enter_context(open(run_dir / "stdout.txt", "wb"))
         err = files.enter_context(open(run_dir / "stderr.txt", "wb"))
-        env = launch_env(settings, files.enter_context(tempfile.TemporaryDirectory(prefix="cotcal-mpi-")))
+        env = launch_env(settings, files.enter_context(
+            tempfile.TemporaryDirectory(prefix="cotcal-mpi-", dir=session_parent())))
         with gate if gate is not None else contextlib.nullcontext(), core_slots(settings.mpi_ranks):
             if STOP.is_set():  # stopped while this run waited for a core: start nothing
                 started()

@@ -93,6 +93,11 @@ def test_each_run_gets_a_private_tmpdir(tmp_path):
     assert record.completed, record.reason
     private = (run_dir / "tmpdir.txt").read_text()
     assert "cotcal-mpi-" in private and not os.path.exists(private)
+    # in memory when the machine has /dev/shm and the user set no TMPDIR
+    import tempfile
+
+    from cotcal.runner import session_parent
+    assert os.path.dirname(private) == (session_parent() or tempfile.gettempdir())
 
 
 def test_single_rank_runs_get_the_fast_singleton_mpi_settings_unless_already_set():
