@@ -425,7 +425,9 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         one = write_decks(specs[:1], Path(tmp) / "one")
         report["one_run_bare_default_mpi_s"] = round(best_of(3, lambda: bare_runs(one, exe, 1, False)), 3)
-        paired(report, "one_run", lambda: bare_runs(one, exe, 1), lambda: pipeline_time(specs[:1], exe, 1), 1)
+        # a 0.1 s row: three times the pairs for the same CI width per minute of bench
+        paired(report, "one_run", lambda: bare_runs(one, exe, 1), lambda: pipeline_time(specs[:1], exe, 1), 1,
+               pairs=3 * PAIRS)
         dirs = write_decks(specs, Path(tmp) / "eight")
         for jobs in (1, 2):
             paired(report, f"8_jobs{jobs}", lambda j=jobs: bare_runs(dirs, exe, j),
