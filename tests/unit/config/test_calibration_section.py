@@ -129,6 +129,9 @@ def test_the_repose_test_is_a_target_and_takes_its_factors_from_the_pair(tmp_pat
     from cotcal.calibrate.targets import CaseEvaluator, calibration_targets
     from tests.conftest import ROOT
 
+    bench = tmp_path / "examples" / "sesbania-bench"  # the case's second test's template
+    bench.mkdir(parents=True)
+    shutil.copy(ROOT / "cases" / "examples" / "sesbania-bench" / "poured_density.liggghts.j2", bench)
     path = tmp_path / "sesbania.toml"
     path.write_text((ROOT / "cases" / "sesbania.toml").read_text() + '''
 [calibration.angle]
@@ -175,3 +178,15 @@ def test_a_test_value_as_factor_reaches_the_meshes_too():
     test = variant.tests.custom["discharge"]
     assert test.values["outlet_diameter"] == 0.03
     assert test.meshes["funnel.stl"]["outlet_diameter"] == 0.03  # a "values." reference, resolved again
+
+
+def test_sesbania_declares_its_two_response_calibration_with_the_funnel_test():
+    from cotcal.calibrate.multi_plan import plan_calibration
+    from tests.conftest import ROOT
+
+    case = load_case(ROOT / "cases" / "sesbania.toml")
+    section = case.calibration["funnel_density"]
+    assert section.test_names() == ["repose", "poured_density"]
+    rows, notes = plan_calibration(case, "funnel_density")
+    assert [r["setup"] for r in rows] == ["repose", "poured_density"]
+    assert all(r["runs"] == section.max_runs and r["est_wall_s_per_run"] > 0 for r in rows)
