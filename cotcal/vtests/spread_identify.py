@@ -138,10 +138,9 @@ def _per_level(ok: list[dict]) -> dict[str, dict[str, Any]]:
     out = {}
     for level in sorted({r["labels"]["level"] for r in ok}):
         vals = [r["responses"][RESPONSE] for r in ok if r["labels"]["level"] == level]
-        rates = [r["responses"].get("discharge_rate_kg_s", math.nan) for r in ok
-                 if r["labels"]["level"] == level]
-        layers = [r["responses"].get("belt_layers_weighted", math.nan) for r in ok
-                  if r["labels"]["level"] == level]
+        # a run whose box never emptied has no discharge rate (None): left out of the mean
+        rates = _finite(r["responses"].get("discharge_rate_kg_s") for r in ok if r["labels"]["level"] == level)
+        layers = _finite(r["responses"].get("belt_layers_weighted") for r in ok if r["labels"]["level"] == level)
         lo, hi = t_interval(vals) if len(vals) > 1 else (math.nan, math.nan)
         out[f"{level:g}"] = {
             "n": len(vals), "mean_pct": float(np.mean(vals)),
@@ -150,6 +149,10 @@ def _per_level(ok: list[dict]) -> dict[str, dict[str, Any]]:
             "discharge_rate_kg_s_mean": float(np.nanmean(rates)) if rates else math.nan,
             "belt_layers_weighted_mean": float(np.nanmean(layers)) if layers else math.nan}
     return out
+
+
+def _finite(values) -> list[float]:
+    return [float(v) for v in values if isinstance(v, int | float) and math.isfinite(v)]
 
 
 def _line(out: dict[str, Any]) -> str:
