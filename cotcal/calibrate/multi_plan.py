@@ -6,11 +6,9 @@ from __future__ import annotations
 
 from typing import Any
 
+from cotcal.calibrate.multi_twin import TARGET_REPLICATES
 from cotcal.calibrate.targets import calibration_targets
 from cotcal.config import Case
-
-#: Truth runs per test of ``cotcal twin case`` (its ``--target-replicates`` default).
-TWIN_TARGET_REPLICATES = 6
 
 
 def per_run_cost(case: Case, test: str) -> dict[str, Any]:
@@ -37,7 +35,7 @@ def plan_calibration(case: Case, name: str | None) -> tuple[list[dict[str, Any]]
         f"every test ({', '.join(tests)}: ≈ {per_evaluation:.3g} s of LIGGGHTS an evaluation); "
         f"the space-filling start takes {start} of them ({section.initial_points} points × "
         f"{section.replicates} replicates), and a result verified earlier ends sooner.",
-        f"`cotcal twin case` adds {TWIN_TARGET_REPLICATES} truth runs of each test "
-        f"(≈ {TWIN_TARGET_REPLICATES * per_evaluation:.3g} s).",
+        f"`cotcal twin case` adds {TARGET_REPLICATES} truth runs of each test "
+        f"(≈ {TARGET_REPLICATES * per_evaluation:.3g} s).",
     ]
     return rows, notes

@@ -29,6 +29,8 @@ from cotcal.errors import ConfigError
 from cotcal.workspace import CampaignLock, write_json_atomic
 
 CONFIDENCE = 0.95
+#: Truth runs per test when ``--target-replicates`` is not given (also what ``cotcal plan`` adds).
+TARGET_REPLICATES = 6
 
 
 def parse_truth(space, truths: list[str] | None, case) -> dict[str, float]:
@@ -114,9 +116,10 @@ def run_twin(out: Path, evaluate, settings: MultiSettings, truth: dict, *, repli
 
 
 def run_case_twin(case, name: str | None, truths: list[str] | None, out: Path | None, runner_settings, *,
-                  executor, replicates: int = 6, seed: int = 0, max_runs: int | None = None,
+                  executor, replicates: int | None = None, seed: int = 0, max_runs: int | None = None,
                   progress: bool = True) -> dict:
-    """``cotcal twin case CASE NAME --truth KEY=VALUE``: the above on real LIGGGHTS runs."""
+    """``cotcal twin case CASE NAME --truth KEY=VALUE``: the above on real LIGGGHTS runs
+    (``replicates`` truth runs per test, default :data:`TARGET_REPLICATES`)."""
     from cotcal.calibrate.multi_case import settings_for
     from cotcal.calibrate.targets import CaseEvaluator
 
@@ -125,7 +128,7 @@ def run_case_twin(case, name: str | None, truths: list[str] | None, out: Path | 
     out = Path(out or Path("campaigns") / case.case.name / f"twin-{name}-s{seed}")
     evaluate = CaseEvaluator(case, targets, out, runner_settings, executor, progress=progress)
     return run_twin(out, evaluate, settings_for(section, space, targets, max_runs, seed), truth,
-                    replicates=replicates, seed=seed)
+                    replicates=TARGET_REPLICATES if replicates is None else replicates, seed=seed)
 
 
 def print_summary(summary: dict, echo) -> None:

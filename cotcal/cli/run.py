@@ -42,9 +42,11 @@ def plan(case: CaseArg,
     from cotcal.config import load_case
     from cotcal.errors import ConfigError
 
-    declared = test.startswith("calibration.")  # it says itself what a --strategy there means
-    if strategy not in ("paper", "sequential") or (strategy == "sequential" and test != "repose"
-                                                    and not declared):
+    declared = test.startswith("calibration.")
+    if declared and strategy != "paper":
+        raise ConfigError(f"--strategy {strategy!r} for {test}: a declared calibration has one "
+                          "strategy, the sequential one; leave --strategy out")
+    if strategy not in ("paper", "sequential") or (strategy == "sequential" and test != "repose"):
         raise ConfigError(f"--strategy {strategy!r} for {test}: expected 'paper', or 'sequential' with "
                           "the repose test (the other tests are sweeps)")
     loaded = load_case(case, set_)
@@ -53,9 +55,6 @@ def plan(case: CaseArg,
     if declared:
         from cotcal.calibrate.multi_plan import plan_calibration
 
-        if strategy != "paper":
-            raise ConfigError(f"--strategy {strategy!r} for {test}: a declared calibration has one "
-                              "strategy, the sequential one; leave --strategy out")
         rows, notes = plan_calibration(loaded, test.removeprefix("calibration."))
     elif strategy == "sequential":
         from cotcal.calibrate.sequential_plan import plan_notes, stage_run_counts

@@ -100,7 +100,8 @@ def case_twin(
     truth: Annotated[list[str] | None, typer.Option(
         "--truth", help="a true value of one of the calibration's factors: --truth "
                         "pairs.A-B.static_friction=0.4 (repeatable; the others keep the case's value)")] = None,
-    target_replicates: Annotated[int, typer.Option(min=2, help="truth runs for the targets")] = 6,
+    target_replicates: Annotated[int | None, typer.Option(
+        min=2, help="truth runs for the targets [default: 6]")] = None,
     seed: Annotated[int, typer.Option(
         min=0, max=9, help="seed 0–9: the truth's seed block (simulate's) and the calibration's")] = 0,
     max_runs: Annotated[int | None, typer.Option(

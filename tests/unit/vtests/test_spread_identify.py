@@ -109,3 +109,21 @@ def test_a_failed_identification_stops_the_campaign_with_a_clear_verdict(tmp_pat
     spread_campaign.print_summary(out, lines.append)
     assert lines[-1].startswith("  NOT VALIDATED: NOT IDENTIFIED: gate_hinge_height")
     assert "no condition was predicted" in lines[-1]
+
+
+def test_a_level_whose_box_never_emptied_has_no_discharge_mean_and_no_warning():
+    import warnings
+
+    from cotcal.config import load_case
+    from tests.conftest import ROOT
+
+    case = load_case(ROOT / "cases" / "cotton.toml")
+    runs = _runs({0.2682: [60.0, 70.0], 0.2982: [94.1, 91.9], 0.3282: [92.0, 93.0]})
+    for run in runs[:2]:  # the narrowest level: vibration ran out, no discharge rate (None)
+        run["responses"]["discharge_rate_kg_s"] = None
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # numpy's "Mean of empty slice" went to stderr
+        level = identify(case, runs)["per_level"]
+    assert math.isnan(level["0.2682"]["discharge_rate_kg_s_mean"])
+    assert level["0.2982"]["discharge_rate_kg_s_mean"] == pytest.approx(0.2)
+    assert level["0.2682"]["mean_pct"] == pytest.approx(65.0)
