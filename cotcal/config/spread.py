@@ -79,6 +79,12 @@ class SpreadIdentification(_Strict):
         description="(low, high): the identified value must fall inside; the levels too")
     replicates: Annotated[int, Field(ge=1)] = Field(4, description="runs per level (seeds 0..n-1)")
     criterion: str = Field("", description="why this unknown, and its range (for the report)")
+    when_flat: Literal["stop", "consistent_set"] = Field(
+        "stop", description=(
+            "what an unresolved line means. stop: nothing is predicted. consistent_set: the "
+            "tested levels whose 95 % interval of η holds the bench's η (they must be adjacent "
+            "levels) are the identified SET, and the predictions run at the one whose mean is "
+            "nearest the bench's η; declare it before the runs"))
 
     _ordered = field_validator("search_range")(_ordered_range)
 

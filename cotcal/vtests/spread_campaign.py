@@ -317,6 +317,10 @@ def _identification_rows(ident: dict | None) -> dict[str, Any]:
         rows["identification (the protocol's one machine unknown)"] = {
             "result": ident["line"], "criterion": ident.get("criterion") or "—",
             "search range": f"{ident['search_range'][0]:g} … {ident['search_range'][1]:g}",
+            **({"consistent set (levels whose 95 % CI of η holds the bench's)":
+                ", ".join(f"{v:g}" for v in ident["consistent_levels"]) or "none",
+                "predicted at": f"{ident['value']:g}" if ident.get("identified") else "—"}
+               if ident.get("method") == "consistent_set" else {}),
             **{f"level {k}": (f"η {v['mean_pct']:.2f} % (95 % CI {_num(v['ci95_pct'][0])} … "
                               f"{_num(v['ci95_pct'][1])}, n = {v['n']}); discharge "
                               f"{_num(v['discharge_rate_kg_s_mean'], '.3f')} kg/s; stalk layers "

@@ -4,7 +4,9 @@ It is identified on ONE condition from replicated runs at a few levels: the leas
 of η on the level (a line is monotone; its slope must be resolved, 95 % interval excluding 0),
 its inverse at the bench's η, and the calibration interval of that inverse (the values whose
 95 % confidence band of the line holds the bench's η: Fieller's interval). The value is rounded
-to ``RESOLUTION`` so that a resumed campaign finds the same predicted runs. Every other
+to ``RESOLUTION`` so that a resumed campaign finds the same predicted runs. A line that
+resolves nothing may still leave a SET of consistent levels (``when_flat = "consistent_set"``,
+:func:`consistent_set`); the predictions then run at one of them and the report says it is a set. Every other
 condition then runs at it as a prediction, never adjusted (:mod:`cotcal.vtests.spread_campaign`).
 """
 
@@ -111,6 +113,9 @@ def identify(case: Case, results: list[dict]) -> dict[str, Any]:
     if not fit["ok"]:
         out.update(identified=False, reason=fit["reason"])
         out["replicates_needed"] = _replicates_to_resolve(fit, ident.replicates)
+        if ident.when_flat == "consistent_set":
+            out.update(consistent_set(out["per_level"], condition.measured_exposed_pct,
+                                      reason=fit["reason"]))
     elif not lo <= value <= hi:
         out.update(identified=False, reason=(
             f"the line reaches the bench's η {condition.measured_exposed_pct:g} % at "
@@ -120,6 +125,32 @@ def identify(case: Case, results: list[dict]) -> dict[str, Any]:
                    extrapolated=bool(value < ident.levels[0] or value > ident.levels[-1]))
     out["line"] = _line(out)
     return out
+
+
+def consistent_set(per_level: dict[str, dict[str, Any]], target: float, *,
+                   reason: str) -> dict[str, Any]:
+    """The identified SET when the line cannot resolve a point (``when_flat = "consistent_set"``).
+
+    A level is consistent when its 95 % interval of η holds the bench's ``target``. The set must
+    be adjacent levels (a gap means η is not flat across it, and the set would not be an
+    interval); the predictions then run at the consistent level whose mean is nearest
+    ``target``, and the set's range stands where a point's confidence interval would.
+    """
+    levels = sorted(per_level, key=float)
+    inside = [lv for lv in levels if per_level[lv]["n"] > 1
+              and per_level[lv]["ci95_pct"][0] <= target <= per_level[lv]["ci95_pct"][1]]
+    out: dict[str, Any] = {"method": "consistent_set", "consistent_levels": [float(v) for v in inside]}
+    if not inside:
+        return {**out, "reason": f"{reason}; and no level's 95 % interval of η holds {target:g} %"}
+    first, last = levels.index(inside[0]), levels.index(inside[-1])
+    if last - first + 1 != len(inside):
+        gap = [lv for lv in levels[first:last + 1] if lv not in inside]
+        return {**out, "reason": (f"{reason}; and the levels consistent with {target:g} % are not "
+                                  f"adjacent (level {', '.join(gap)} between them is not)")}
+    nearest = min(inside, key=lambda lv: abs(per_level[lv]["mean_pct"] - target))
+    return {**out, "identified": True, "set_valued": True, "value": float(nearest),
+            "consistent_range": [float(inside[0]), float(inside[-1])],
+            "extrapolated": False, "flat_reason": reason}
 
 
 def _replicates_to_resolve(fit: dict[str, Any], per_level: int) -> int | None:
@@ -159,6 +190,13 @@ def _line(out: dict[str, Any]) -> str:
     fit = out["fit"]
     head = (f"{out['parameter']} on {out['condition']} ({out['runs_ok']} runs at "
             f"{len(out['levels'])} levels)")
+    if out.get("set_valued"):
+        lo, hi = out["consistent_range"]
+        return (f"SET-IDENTIFIED {out['parameter']} ∈ [{lo:.4g}, {hi:.4g}] from {head}: η is "
+                f"flat there ({out['flat_reason']}), every level in it holds the bench's "
+                f"{out['target_pct']:g} % inside its 95 % interval; predicted at "
+                f"{out['value']:.4g}, the one whose mean is nearest — a set, not a point: test 1 "
+                "cannot tell its values apart")
     if not out["identified"]:
         need = out.get("replicates_needed")
         return (f"NOT IDENTIFIED: {head}: {out['reason']}" + (
@@ -191,7 +229,13 @@ def plot(ident: dict[str, Any], runs: list[dict], out_dir) -> str | None:
     ax.plot(xs, fit["intercept"] + fit["slope"] * xs, "tab:green", lw=1.2, label="line")
     ax.axhline(ident["target_pct"], color="0.5", ls="--", lw=1,
                label=f"bench {ident['condition']}: {ident['target_pct']:g} %")
-    if ident.get("identified"):
+    if ident.get("set_valued"):
+        lo, hi = ident["consistent_range"]
+        ax.axvspan(lo, hi, color="tab:orange", alpha=0.15,
+                   label="consistent set (levels whose 95 % CI holds the bench)")
+        ax.axvline(ident["value"], color="tab:orange", lw=1.5,
+                   label=f"predicted at {ident['value']:.4g}")
+    elif ident.get("identified"):
         lo, hi = fit["ci95"]
         ax.axvspan(lo, hi, color="tab:green", alpha=0.15, label="95 % interval (Fieller)")
         ax.axvline(ident["value"], color="tab:green", lw=1.5,

@@ -188,7 +188,8 @@ def test_plan_rows_show_atoms_steps_and_time(case):
     # sensitivity variants, the stroke angle's second value, the stiff stalk
     assert [r["setup"] for r in rows] == ["identify on test1", "test1", "test2", "test3", "test4",
                                           "wrong_low", "wrong_high", "stroke_20deg", "E×0.053763"]
-    assert rows[0]["runs"] == 12
+    ident = case.tests.spread.identification
+    assert rows[0]["runs"] == len(ident.levels) * ident.replicates == 20
     for r in rows:
         assert keys <= set(r)
         assert r["atoms"] == spread.mixture(case, case.tests.spread).atoms

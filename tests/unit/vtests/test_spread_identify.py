@@ -59,11 +59,17 @@ def _runs(levels_eta: dict[float, list[float]]) -> list[dict]:
             for lv, etas in levels_eta.items() for k, eta in enumerate(etas)]
 
 
-def test_identify_on_the_case_inverts_at_test1_and_rounds():
-    from cotcal.config import load_case
+def _case(when_flat: str = "stop"):
+    """cases/cotton.toml with the identification's rule for an unresolved line set."""
+    from cotcal.config import case_with, load_case
     from tests.conftest import ROOT
 
     case = load_case(ROOT / "cases" / "cotton.toml")
+    return case_with(case, {"tests.spread.identification.when_flat": when_flat}, source="test")
+
+
+def test_identify_on_the_case_inverts_at_test1_and_rounds():
+    case = _case("stop")
     runs = _runs({0.2682: [99.0, 97.5, 100.0, 98.2], 0.2982: [94.1, 91.9, 93.5, 95.0],
                   0.3282: [88.0, 91.2, 89.5, 90.1]})
     out = identify(case, runs)
@@ -92,11 +98,9 @@ def test_identify_on_the_case_inverts_at_test1_and_rounds():
 def test_a_failed_identification_stops_the_campaign_with_a_clear_verdict(tmp_path):
     import json
 
-    from cotcal.config import load_case
     from cotcal.vtests import spread_campaign
-    from tests.conftest import ROOT
 
-    case = load_case(ROOT / "cases" / "cotton.toml")
+    case = _case("stop")
     runs = _runs({0.2682: [100.0, 82.3], 0.2982: [89.1, 100.0], 0.3282: [90.3, 97.0]})
     for k, r in enumerate(runs):
         r.update(point_id=f"p{k}", wall_s=600.0)
@@ -127,3 +131,43 @@ def test_a_level_whose_box_never_emptied_has_no_discharge_mean_and_no_warning():
     assert math.isnan(level["0.2682"]["discharge_rate_kg_s_mean"])
     assert level["0.2982"]["discharge_rate_kg_s_mean"] == pytest.approx(0.2)
     assert level["0.2682"]["mean_pct"] == pytest.approx(65.0)
+
+
+# the five test-1 levels of 2026-12-17/18 (openings 0.07 … 0.25 m): eta per seed 0-3
+MEASURED_PLATEAU = {0.2382: [46.17, 88.72, 30.72, 66.59], 0.2682: [100.0, 100.0, 82.3, 100.0],
+                    0.2982: [89.09, 97.13, 100.0, 97.13], 0.3282: [90.32, 78.89, 100.0, 100.0],
+                    0.4182: [92.94, 95.42, 100.0, 88.23]}
+
+
+def test_a_flat_line_gives_the_consistent_set_and_predicts_at_its_nearest_level():
+    case = _case("consistent_set")
+    out = identify(case, _runs(MEASURED_PLATEAU))
+    assert not out["fit"]["ok"]  # the line alone cannot identify a point
+    assert out["identified"] and out["set_valued"] and out["method"] == "consistent_set"
+    # every level's interval holds the bench's 92.87 % (the narrowest's only by its spread,
+    # 18-98 %): test 1 cannot tell any opening of the search range from another
+    assert out["consistent_levels"] == sorted(MEASURED_PLATEAU)
+    assert out["consistent_range"] == [0.2382, 0.4182]
+    means = {lv: np.mean(v) for lv, v in MEASURED_PLATEAU.items()}
+    assert out["value"] == min(means, key=lambda lv: abs(means[lv] - 92.87)) == 0.3282
+    assert out["line"].startswith("SET-IDENTIFIED gate_hinge_height ∈ [0.2382, 0.4182]")
+    assert "predicted at 0.3282" in out["line"]
+    # the same runs under the rule "stop" identify nothing
+    assert not identify(_case("stop"), _runs(MEASURED_PLATEAU))["identified"]
+
+
+def test_a_consistent_set_with_a_gap_or_none_at_all_is_not_identified():
+    case = _case("consistent_set")
+    gap = identify(case, _runs({0.2682: [92.0, 94.0, 93.0], 0.2982: [70.0, 71.0, 69.0],
+                                0.3282: [93.5, 92.0, 91.0]}))
+    assert not gap["identified"] and "not adjacent" in gap["reason"] and "0.2982" in gap["reason"]
+    assert gap["line"].startswith("NOT IDENTIFIED")
+    none = identify(case, _runs({0.2682: [70.0, 71.0], 0.2982: [99.0, 99.5], 0.3282: [70.2, 70.1]}))
+    assert not none["identified"] and "no level's 95 % interval" in none["reason"]
+
+
+def test_when_flat_is_validated_with_the_key_named():
+    from cotcal.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="when_flat"):
+        _case("nearest")
