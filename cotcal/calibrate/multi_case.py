@@ -70,6 +70,7 @@ def add_case_outputs(case, name: str, section, out: Path, summary: dict, tests: 
             "verification runs / outcome": f"{ver.get('n')} / {ver.get('outcome')}" if ver else None,
             "credible range per factor (5–95 %)": {k: range_text(family, k)
                                                    for k in family.get("credible_range_5_95", {})},
+            **limit_rows(family),
         },
     })
     write_json_atomic(out / "summary.json", json.loads(json.dumps(summary, default=float)))
@@ -92,6 +93,18 @@ def range_text(family: dict, key: str, of: dict | None = None) -> str:
     if not part["identified"][key]:
         return f"not identified ({lo:.4g} … {hi:.4g} covers {fraction:.0%} of the box, > {IDENTIFIED_MAX_FRACTION:.0%})"
     return f"{lo:.4g} … {hi:.4g} ({fraction:.0%} of the box)"
+
+
+LIMIT_LABELS = {"more_runs": "with any number of further runs",
+                "exact_targets": "with exact targets too (tolerances alone)"}
+
+
+def limit_rows(family: dict) -> dict:
+    """Report rows of the family's limit (:func:`cotcal.calibrate.multi_family.family_limit`)."""
+    limit = family.get("limit") or {}
+    return {f"credible range {LIMIT_LABELS[name]}": {k: range_text(family, k, limit[name])
+                                                     for k in family.get("credible_range_5_95", {})}
+            for name in LIMIT_LABELS if name in limit}
 
 
 def print_summary(summary: dict, echo) -> None:
@@ -119,6 +132,9 @@ def print_summary(summary: dict, echo) -> None:
         echo(f"    {key}: {range_text(fam, key)}")
         for target, alone in fam.get("by_target", {}).items():
             echo(f"      from {target} alone: {range_text(fam, key, alone)}")
+        for name, label in LIMIT_LABELS.items():
+            if name in (fam.get("limit") or {}):
+                echo(f"      {label}: {range_text(fam, key, fam['limit'][name])}")
     for key, e in (summary.get("evidence") or {}).get("targets", {}).items():
         need = e.get("runs_to_confirm_min")
         echo(f"  {key}: replicate scatter {e['noise_sd']:.3g} sd (pooled); a confirmation needs ≥ "

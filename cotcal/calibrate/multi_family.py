@@ -88,13 +88,15 @@ def family_of(fits: list, targets, candidates: np.ndarray, to_natural, keys, bou
     if any(f is None for f in fits):
         return empty
 
-    def scored(cands):
+    def scored(cands, emulator: float = 1.0, bench: float = 1.0):
+        # emulator = 0: as if the surrogates were exact (infinitely many runs); bench = 0: as if
+        # every target were measured exactly too; what is left is the tolerances' own family
         means, sds = [], []
         for model, check in fits:
             m, s = model.predict(cands)
             means.append(m)
-            sds.append(check["variance_scale"] * s)
-        per = np.array([implausibility(m, s, t.value, t.tolerance, t.value_sd)
+            sds.append(emulator * check["variance_scale"] * s)
+        per = np.array([implausibility(m, s, t.value, t.tolerance, bench * t.value_sd)
                         for m, s, t in zip(means, sds, targets, strict=True)])
         return per
 
@@ -114,12 +116,33 @@ def family_of(fits: list, targets, candidates: np.ndarray, to_natural, keys, bou
     if len(members):
         out.update(factor_ranges(members, keys, bounds))
         out["examples"] = [dict(zip(keys, row, strict=True)) for row in members[:10].tolist()]
+    out["limit"] = family_limit(scored, candidates, natural, keys, bounds)
     for k, target in enumerate(targets):
         own = per[k] <= IMPLAUSIBILITY_CUTOFF
         alone = {"n_consistent": int(own.sum())}
         if own.any():
             alone.update(factor_ranges(natural(own), keys, bounds))
         out["by_target"][target.name] = alone
+    return out
+
+
+LIMIT_RULE = ("the same rule with the emulator sd set to 0 (`more_runs`: what any number of "
+              "further runs could leave, the targets as measured) and with the targets' value_sd "
+              "set to 0 too (`exact_targets`: the tolerances alone); the emulators' means as now")
+
+
+def family_limit(scored, candidates: np.ndarray, natural, keys, bounds) -> dict:
+    """How small the family could get, on the present surrogates' means: ``more_runs`` (emulator
+    sd 0) and ``exact_targets`` (value_sd 0 too). A factor not identified even in ``more_runs``
+    cannot be identified by more runs at these tolerances and target uncertainties: the targets
+    bound the family, not the sampling."""
+    out: dict = {"rule": LIMIT_RULE}
+    for name, emulator, bench in (("more_runs", 0.0, 1.0), ("exact_targets", 0.0, 0.0)):
+        keep = scored(candidates, emulator, bench).max(axis=0) <= IMPLAUSIBILITY_CUTOFF
+        part: dict = {"n_consistent": int(keep.sum())}
+        if keep.any():
+            part.update(factor_ranges(natural(keep), keys, bounds))
+        out[name] = part
     return out
 
 

@@ -105,12 +105,24 @@ def run_twin(out: Path, evaluate, settings: MultiSettings, truth: dict, *, repli
         alone[key] = {name: judge_factor(truth[key], settings.space.bounds[key],
                                          part.get("credible_range_5_95", {}).get(key), calibrated=True)
                       ["verdict"] for name, part in fam.get("by_target", {}).items()}
+    limit = {key: {name: {"range_fraction_of_box": part.get("range_fraction_of_box", {}).get(key),
+                          "identified": part.get("identified", {}).get(key, False)}
+                   for name, part in (fam.get("limit") or {}).items() if name != "rule"}
+             for key in settings.space.keys}
+    for key, row in rows.items():
+        more = limit[key].get("more_runs", {})
+        if row["verdict"] == "not identified" and more and not more["identified"]:
+            fraction = more["range_fraction_of_box"]
+            row["reason"] += (" — and more runs cannot identify it: with exact emulators the family "
+                              "still covers " + (f"{fraction:.0%}" if fraction is not None else "all")
+                              + " of the box (the tolerances and the targets' uncertainty bound it)")
     summary = {"test": "twin", "truth": truth, "truth_runs": truth_stats,
                "targets": [{"name": t.name, "value": t.value, "value_sd": t.value_sd,
                             "tolerance": t.tolerance} for t in targets],
                "calibration": {k: calibration[k] for k in ("status", "runs", "solution", "verification",
                                                            "message")},
-               "factors": rows, "one_response_alone": alone, "verdict": overall_verdict(rows)}
+               "factors": rows, "one_response_alone": alone, "family_limit": limit,
+               "verdict": overall_verdict(rows)}
     write_json_atomic(out / "summary.json", summary)
     return summary
 

@@ -93,6 +93,31 @@ def test_the_loop_verifies_and_identifies_both_factors(tmp_path):
     assert summary["runs"]["total"] <= 40 and (tmp_path / "runs.csv").exists()
 
 
+def test_the_family_limit_says_when_more_runs_cannot_identify_a_factor(tmp_path):
+    from cotcal.calibrate.multi_case import limit_rows
+
+    # density ± 45 kg/m³ leaves |100 b + 10 a − 55| <= 45: b spans ~0.9 of its box whatever the
+    # number of runs; the angle (± 0.6) still pins a once b is known to that band
+    targets = (TargetSpec("angle", "t", "angle_deg", 31.0, 0.6),
+               TargetSpec("density", "u", "rho", 705.0, 45.0))
+    settings = MultiSettings(space=SPACE, targets=targets, replicates=2, max_runs=40, n_initial=6,
+                             verify_chunk=4, max_verify=30, n_candidates=512)
+    fam = run_multi(tmp_path, make_evaluator(noise=0.3), settings)["family"]
+    limit = fam["limit"]
+    assert set(limit) == {"rule", "more_runs", "exact_targets"}
+    exact = limit["exact_targets"]
+    assert not exact["identified"][B] and exact["range_fraction_of_box"][B] > 0.5
+    assert exact["range_fraction_of_box"][B] == pytest.approx(0.81, abs=0.06)  # 5-95 % of 0.9
+    assert exact["identified"][A] and limit["more_runs"]["identified"][A]
+    # neither more runs nor exact targets can make the family larger than it is now
+    for part in (limit["more_runs"], exact):
+        for key in SPACE.keys:
+            assert part["range_fraction_of_box"][key] <= fam["range_fraction_of_box"][key] + 1e-9
+    rows = limit_rows(fam)
+    assert rows["credible range with exact targets too (tolerances alone)"][B].startswith(
+        "not identified")
+
+
 def test_an_unreachable_combination_is_reported_with_its_evidence(tmp_path):
     # angle 40 needs a ≈ 1, density 750 needs b ≈ 0.2 with a ≈ 0: both at once are out of reach
     targets = (TargetSpec("angle", "t", "angle_deg", 40.0, 0.5), TargetSpec("density", "u", "rho", 760.0, 2.0))
