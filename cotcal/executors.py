@@ -1,7 +1,9 @@
 """Executors: where design points run. One method, ``map_unordered(fn, items)``.
 
 - :class:`cotcal.pipeline.LocalExecutor` (default): a thread pool on this machine; every thread
-  waits for one LIGGGHTS child process.
+  waits for one LIGGGHTS child process. It also has ``map_points(run, measure, items)``, which
+  :func:`cotcal.pipeline.run_points` prefers: runs are measured on one more thread while a core is
+  idle (a finished run keeps ``run.json`` until its ``result.json`` is written).
 - :class:`DaskExecutor`: a Dask distributed cluster (``--executor dask --scheduler ADDRESS``);
   every worker must see the campaign directory (shared file system) and have LIGGGHTS installed.
   Results and resume behave identically because a point's state lives in its run directory.

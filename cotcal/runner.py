@@ -231,9 +231,38 @@ class ProcessGate:
 
     def __init__(self, workers: int):
         self._cond = threading.Condition(threading.Lock())
-        self._free = max(1, workers)
+        self._workers = self._free = max(1, workers)
         self._waiting = 0
         self._starts = 0
+        #: points taken by a thread whose process has not started yet (nor will: a stored result)
+        self._prelude = 0
+        self._thread = threading.local()
+
+    def begin_point(self) -> None:
+        """This thread has taken a point: it may start a process soon (see :meth:`idle_core`)."""
+        with self._cond:
+            self._prelude += 1
+            self._thread.in_prelude = True
+
+    def end_point(self) -> None:
+        """This thread is done with its point (its process, if any, has exited)."""
+        with self._cond:
+            self._leave_prelude()
+            self._cond.notify_all()
+
+    def _leave_prelude(self) -> None:
+        if getattr(self._thread, "in_prelude", False):
+            self._thread.in_prelude = False
+            self._prelude -= 1
+
+    def wait_idle_core(self, cores: int, ranks: int, nothing_left, timeout: float) -> bool:
+        """Wait until no point is about to start a process (``nothing_left()`` and none in its
+        prelude) and the running processes leave a core free, or ``timeout`` s pass, or STOP."""
+        def idle() -> bool:
+            return STOP.is_set() or (nothing_left() and self._prelude == 0 and not self._waiting
+                                     and (self._workers - self._free) * ranks < cores)
+        with self._cond:
+            return self._cond.wait_for(idle, timeout)
 
     def __enter__(self) -> ProcessGate:
         with self._cond:
@@ -250,12 +279,14 @@ class ProcessGate:
         """The place taken is in use (or given up): a thread handing on need not wait longer."""
         with self._cond:
             self._starts += 1
+            self._leave_prelude()
             self._cond.notify_all()
 
     def __exit__(self, *exc) -> None:
         with self._cond:
             self._free += 1
             if not self._waiting:
+                self._cond.notify_all()  # a measurement waiting for an idle core
                 return
             before = self._starts
             self._cond.notify_all()

@@ -23,6 +23,8 @@ from cotcal.errors import CampaignLocked
 
 PARAMS_NAME = "params.json"
 RESULT_NAME = "result.json"
+#: A finished, judged run whose measurement has not been written yet (:mod:`cotcal.pipeline`)
+RUN_RECORD_NAME = "run.json"
 RUNS_DIR = "runs"
 
 

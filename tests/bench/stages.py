@@ -123,7 +123,8 @@ def per_run_stages(specs, exe: str, profile: cProfile.Profile | None = None) -> 
         mean_ms = {key: 1e3 * sum(v[index] for v in values) / n for key, values in times.items()}
         inside = (SPAWN, WAIT, JUDGE)
         mean_ms[RUNNER_REST] = mean_ms.pop("runner total") - sum(mean_ms.get(k, 0.0) for k in inside)
-        accounted = (RUNNER_REST, *inside, MEASURE, "write params.json", "write result.json")
+        accounted = (RUNNER_REST, *inside, MEASURE, "write params.json", "write run.json",
+                     "write result.json")
         mean_ms[INPUTS] = mean_ms.pop("point total") - sum(mean_ms.get(k, 0.0) for k in accounted)
         mean_ms[OVERHEAD] = sum(v for k, v in mean_ms.items() if k != WAIT)
         out[which] = {k: round(v, 2) for k, v in mean_ms.items()}

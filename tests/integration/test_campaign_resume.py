@@ -106,3 +106,27 @@ def test_second_cotcal_on_the_same_campaign_is_refused(tmp_path, liggghts_execut
         first.wait(timeout=120)
     assert first.returncode == 0  # the first campaign was not disturbed
     assert len(_results(out)) == 12
+
+
+def test_a_run_stopped_before_its_measurement_is_measured_on_resume_not_run_again(
+        tmp_path, liggghts_executable):
+    """A batch measures in the idle tail; a campaign stopped in between keeps each finished
+    run's run.json, and the next one measures it from its files (no second LIGGGHTS)."""
+    from cotcal.config import load_case
+    from cotcal.pipeline import PendingMeasure, measure_point, run_point, run_points
+    from cotcal.runner import RunnerSettings
+    from cotcal.vtests import drop
+
+    case = load_case(ROOT / "cases" / "cotton.toml")
+    specs = [drop.make_point(case, case.tests.drop.setups[1], e, "check") for e in (0.28, 0.32)]
+    pending = [run_point(s, str(tmp_path), RunnerSettings(liggghts_executable)) for s in specs]
+    assert all(isinstance(p, PendingMeasure) for p in pending)
+    assert all((p.run_dir / "run.json").exists() and not (p.run_dir / "result.json").exists()
+               for p in pending)
+    # no LIGGGHTS at that path: a point run again would fail
+    batch = run_points(specs, tmp_path, RunnerSettings(str(tmp_path / "no-liggghts")),
+                       progress=False)
+    assert batch.n_failed == 0, [r.get("reason") for r in batch.results]
+    direct = [measure_point(p) for p in pending]  # the same runs measured in this process
+    for got, want in zip(batch.results, direct, strict=True):
+        assert got["responses"] == want["responses"] and got["wall_s"] == want["wall_s"]

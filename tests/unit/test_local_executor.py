@@ -71,3 +71,51 @@ def test_the_next_run_starts_before_the_previous_one_is_measured():
 
 def test_outside_an_executor_no_gate_is_set():
     assert runner.PROCESS_GATE.get() is None
+
+
+def _two_phase(workers: int, cores: int, n: int, run_s: float = 0.03, measure_s: float = 0.005):
+    """map_points on ``n`` points whose run holds the gate for ``run_s``: the run starts, ends
+    and measurement starts (with the processes running then), per point."""
+    from cotcal.pipeline import PendingMeasure
+
+    lock = threading.Lock()
+    running = [0]
+    starts, ends, measured = {}, {}, {}
+
+    def run(item):
+        gate = runner.PROCESS_GATE.get()
+        with gate:
+            with lock:
+                running[0] += 1
+                starts[item] = time.perf_counter()
+            gate.started()
+            time.sleep(run_s + 0.01 * (item % 3))  # uneven run lengths, as heaps settle
+            with lock:
+                running[0] -= 1
+                ends[item] = time.perf_counter()
+        return PendingMeasure(None, None, {"item": item})
+
+    def measure(pending):
+        item = pending.result["item"]
+        with lock:
+            measured[item] = (time.perf_counter(), running[0])
+        time.sleep(measure_s)
+        return item
+
+    out = sorted(LocalExecutor(workers, cores=cores).map_points(run, measure, range(n)))
+    assert out == list(range(n))
+    return starts, ends, measured
+
+
+def test_with_a_liggghts_on_every_core_runs_are_measured_only_when_a_core_is_idle():
+    starts, ends, measured = _two_phase(workers=2, cores=2, n=8)
+    last_start = max(starts.values())
+    for item, (when, running) in measured.items():
+        # in the batch's tail only, and never beside two running processes
+        assert when >= last_start and running < 2, (item, when - last_start, running)
+
+
+def test_with_a_spare_core_a_run_is_measured_at_once():
+    starts, ends, measured = _two_phase(workers=1, cores=2, n=4)
+    for item in range(3):  # measured while the next run runs, not at the end
+        assert measured[item][0] < ends[item + 1], item
