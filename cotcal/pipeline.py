@@ -171,11 +171,11 @@ class LocalExecutor:
 
     ``workers`` LIGGGHTS processes run at once, on one thread more than that, so that a thread
     judging its finished run never holds up the next start. :meth:`map_points` measures finished
-    runs (dumps, heap fits, audit images: 2-12 ms of CPU a run) on one more thread, and only
-    while a core is idle: when the processes leave one free (fewer jobs than cores), or in the
-    batch's tail, once every point has started, or after :data:`MEASURE_HORIZON_S`. With a
-    LIGGGHTS on every core, a measurement would take its CPU from a run; in the tail, the cores
-    bare LIGGGHTS would leave idle do it.
+    runs (dumps, heap fits, audit images: 2-12 ms of CPU a run) on threads of their own (one per
+    core, each measurement counted on a core), and only while a core is idle: when the processes
+    leave one free (fewer jobs than cores), or in the batch's tail, once every point has started,
+    or after :data:`MEASURE_HORIZON_S`. With a LIGGGHTS on every core, a measurement would take
+    its CPU from a run; in the tail, the cores bare LIGGGHTS would leave idle do it.
     """
 
     def __init__(self, workers: int, cores: int | None = None):
@@ -213,22 +213,28 @@ class LocalExecutor:
             while True:
                 ok, pending = to_measure.get()
                 if pending is None:
+                    to_measure.put((True, None))  # for the other measuring threads
                     return
-                if not spare_core:
-                    wait = pending.ready + MEASURE_HORIZON_S - time.monotonic()
-                    gate.wait_idle_core(self.cores, max(1, ranks),
-                                        lambda: picked[0] == len(items), max(0.0, wait))
-                if STOP.is_set():
-                    done.put((True, None))  # measured on resume (its run.json is kept)
-                    continue
+                wait = pending.ready + MEASURE_HORIZON_S - time.monotonic()
+                gate.begin_measure(self.cores, max(1, ranks), lambda: picked[0] == len(items),
+                                   spare_core, max(0.0, wait))
                 try:
+                    if STOP.is_set():
+                        done.put((True, None))  # measured on resume (its run.json is kept)
+                        continue
                     done.put((True, measure(pending)))
                 except BaseException as err:  # noqa: BLE001
                     done.put((False, err))
+                finally:
+                    gate.end_measure()
 
         pool = ThreadPoolExecutor(max_workers=self.workers + 1, thread_name_prefix="cotcal-run")
-        measurer = threading.Thread(target=measure_loop, name="cotcal-measure", daemon=True)
-        measurer.start()
+        # one measuring thread per core: once the last runs end, the cores they leave measure
+        # side by side (the dump parsers work without the GIL); begin_measure counts each
+        measurers = [threading.Thread(target=measure_loop, name=f"cotcal-measure-{k}", daemon=True)
+                     for k in range(self.cores)]
+        for thread in measurers:
+            thread.start()
         try:
             for item in items:
                 pool.submit(run_job, item)
@@ -248,7 +254,8 @@ class LocalExecutor:
             raise
         pool.shutdown(wait=True)
         to_measure.put((True, None))
-        measurer.join()
+        for thread in measurers:
+            thread.join()
 
     def map_unordered(self, fn, items):
         gate = runner.ProcessGate(self.workers)

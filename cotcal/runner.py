@@ -236,6 +236,7 @@ class ProcessGate:
         self._starts = 0
         #: points taken by a thread whose process has not started yet (nor will: a stored result)
         self._prelude = 0
+        self._measuring = 0
         self._thread = threading.local()
 
     def begin_point(self) -> None:
@@ -255,14 +256,24 @@ class ProcessGate:
             self._thread.in_prelude = False
             self._prelude -= 1
 
-    def wait_idle_core(self, cores: int, ranks: int, nothing_left, timeout: float) -> bool:
-        """Wait until no point is about to start a process (``nothing_left()`` and none in its
-        prelude) and the running processes leave a core free, or ``timeout`` s pass, or STOP."""
+    def begin_measure(self, cores: int, ranks: int, nothing_left, spare_core: bool,
+                      timeout: float) -> None:
+        """Wait for a core that neither a process nor another measurement uses, then count this
+        measurement on it (:meth:`end_measure` gives it back). Without a spare core (a job per
+        core), only once no point is about to start a process (``nothing_left()``, none in its
+        prelude or waiting for a place). After ``timeout`` s, or on STOP, it goes ahead anyway."""
         def idle() -> bool:
-            return STOP.is_set() or (nothing_left() and self._prelude == 0 and not self._waiting
-                                     and (self._workers - self._free) * ranks < cores)
+            return STOP.is_set() or (
+                (spare_core or (nothing_left() and self._prelude == 0 and not self._waiting))
+                and (self._workers - self._free) * ranks + self._measuring < cores)
         with self._cond:
-            return self._cond.wait_for(idle, timeout)
+            self._cond.wait_for(idle, timeout)
+            self._measuring += 1
+
+    def end_measure(self) -> None:
+        with self._cond:
+            self._measuring -= 1
+            self._cond.notify_all()
 
     def __enter__(self) -> ProcessGate:
         with self._cond:

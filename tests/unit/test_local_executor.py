@@ -95,11 +95,16 @@ def _two_phase(workers: int, cores: int, n: int, run_s: float = 0.03, measure_s:
                 ends[item] = time.perf_counter()
         return PendingMeasure(None, None, {"item": item})
 
+    measuring = [0]
+
     def measure(pending):
         item = pending.result["item"]
         with lock:
-            measured[item] = (time.perf_counter(), running[0])
+            measuring[0] += 1
+            measured[item] = (time.perf_counter(), running[0] + measuring[0], measuring[0])
         time.sleep(measure_s)
+        with lock:
+            measuring[0] -= 1
         return item
 
     out = sorted(LocalExecutor(workers, cores=cores).map_points(run, measure, range(n)))
@@ -110,9 +115,11 @@ def _two_phase(workers: int, cores: int, n: int, run_s: float = 0.03, measure_s:
 def test_with_a_liggghts_on_every_core_runs_are_measured_only_when_a_core_is_idle():
     starts, ends, measured = _two_phase(workers=2, cores=2, n=8)
     last_start = max(starts.values())
-    for item, (when, running) in measured.items():
-        # in the batch's tail only, and never beside two running processes
-        assert when >= last_start and running < 2, (item, when - last_start, running)
+    for item, (when, busy, _) in measured.items():
+        # in the batch's tail only, and never more processes and measurements than cores
+        assert when >= last_start and busy <= 2, (item, when - last_start, busy)
+    # once the last runs have ended, the two cores measure side by side
+    assert any(both == 2 for when, _, both in measured.values() if when >= max(ends.values()))
 
 
 def test_with_a_spare_core_a_run_is_measured_at_once():
