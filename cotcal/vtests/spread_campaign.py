@@ -356,8 +356,18 @@ def report_rows(summary: dict) -> dict[str, Any]:
         if "mean_pct" in e:
             lo, hi = e["ci95_pct"]
             ci = f" (95 % CI {lo:.2f} … {hi:.2f})" if math.isfinite(lo) else ""
-            rows[label] = (f"{e['mean_pct']:.2f}{ci}, n = {e['n_ok']}, vs measured "
-                           f"{e['measured_pct']:g}, error {e['rel_error_pct']:.2f} %")
+            rows[label] = {
+                **({"role": e["role"]} if e.get("role") else {}),
+                "cotcal": f"{e['mean_pct']:.2f}{ci}, n = {e['n_ok']}",
+                "bench (measured)": f"{e['measured_pct']:g}, error {e['rel_error_pct']:.2f} %",
+                "paper's EDEM": (f"{e['paper_simulated_pct']:g} (error "
+                                 f"{_num(e.get('paper_rel_error_pct'))} %)"
+                                 if e.get("paper_simulated_pct") else "—"),
+                "stalk layers on the belt (cell-weighted)": _num(
+                    e.get("belt_layers_weighted_mean", math.nan)),
+                "discharge 5–95 %, s": _num(e.get("discharge_time_s_mean", math.nan)),
+                "discharge rate, kg/s": _num(e.get("discharge_rate_kg_s_mean", math.nan), ".3f"),
+                "box emptied": f"{e.get('box_emptied', 0)} of {e['n_ok']}"}
         else:
             rows[label] = f"no successful run (measured {e['measured_pct']:g})"
     rows["mean relative error %"] = summary["mean_relative_error_pct"]

@@ -429,9 +429,11 @@ def main() -> None:
         paired(report, "one_run", lambda: bare_runs(one, exe, 1), lambda: pipeline_time(specs[:1], exe, 1), 1,
                pairs=3 * PAIRS)
         dirs = write_decks(specs, Path(tmp) / "eight")
+        # 0.4-0.8 s batches: three times the pairs too (their ratio spread 1.02-1.09 over
+        # repeats of 11 pairs on 2 jobs)
         for jobs in (1, 2):
             paired(report, f"8_jobs{jobs}", lambda j=jobs: bare_runs(dirs, exe, j),
-                   lambda j=jobs: pipeline_time(specs, exe, j), len(specs))
+                   lambda j=jobs: pipeline_time(specs, exe, j), len(specs), pairs=3 * PAIRS)
     report["speedup_2_jobs"] = round(report["8_jobs1_cotcal_s"] / report["8_jobs2_cotcal_s"], 3)
     report["speedup_2_jobs_bare"] = round(report["8_jobs1_bare_s"] / report["8_jobs2_bare_s"], 3)
 

@@ -234,7 +234,10 @@ def test_report_rows_show_effects_power_and_the_verdict(case):
     sizing = rows["replicates for ±3 points (95 %)"]
     assert "test1" in sizing and "verdict" in sizing
     assert "(unpaired: n = " in sizing["baffle effect at 25 Hz: 15 − 13°"]
-    assert "95 % CI" in rows["test1 (25 Hz, baffle 15°) η %"]
+    test1 = rows["test1 (25 Hz, baffle 15°) η %"]
+    assert "95 % CI" in test1["cotcal"] and test1["role"] == "identified on"
+    assert test1["paper's EDEM"].startswith("97.36") and "discharge 5–95 %, s" in test1
+    assert rows["test2 (30 Hz, baffle 15°) η %"]["role"] == "predicted"
 
 
 def test_the_report_marks_a_miss_and_shows_one_top_view_per_condition(case, tmp_path):
