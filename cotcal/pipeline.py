@@ -29,6 +29,7 @@ from cotcal.workspace import (
     PointSpec,
     load_result,
     point_dir,
+    read_json,
     write_json_atomic,
 )
 
@@ -139,8 +140,6 @@ def _load_run_record(run_dir: Path) -> dict | None:
     if not path.exists():
         return None
     try:
-        from cotcal.workspace import read_json
-
         return read_json(path)
     except (ValueError, OSError):
         return None  # unreadable: the run is redone
