@@ -40,6 +40,9 @@ from cotcal.errors import ConfigError
 NOT_FACTORS = ("case", "liggghts", "calibration", "reference")
 #: Built-in tests a target may name (the sweeps calibrate one factor per setup on their own).
 BUILT_IN_TARGETS = {"repose": "repose_angle_deg"}
+#: Responses a built-in test gives only when one of its keys asks for them: key, and its hint.
+OPTIONAL_TARGETS = {("repose", "discharge_time_s"): "discharge_interval",
+                    ("repose", "discharge_rate_g_s"): "discharge_interval"}
 
 
 class CalibrationTarget(_Strict):
@@ -173,6 +176,12 @@ def check_calibration_references(case) -> None:
                 if getattr(case.tests, test) is None:
                     raise ValueError(f"{at}.test = {target.test!r}: the case has no [tests.{test}]")
                 known: tuple[str, ...] = (BUILT_IN_TARGETS[test],)
+                key = OPTIONAL_TARGETS.get((test, target.response))
+                if key is not None:
+                    if getattr(getattr(case.tests, test), key) is None:
+                        raise ValueError(f"{at}.response = {target.response!r}: [tests.{test}] "
+                                         f"gives it only with `{key}` set (e.g. {key} = 0.005)")
+                    known += (target.response,)
             elif test in case.tests.custom:
                 known = tuple(case.tests.custom[test].responses)
             else:

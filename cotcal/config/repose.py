@@ -60,6 +60,10 @@ class ReposeTest(_Strict):
     settle_speed: PositiveFloat = Field(0.005, description="max particle speed of a settled heap")
     settle_hold: PositiveFloat = Field(0.5, description="s the speed must stay below it")
     check_interval: PositiveFloat = Field(0.05, description="s between settle checks")
+    discharge_interval: PositiveFloat | None = Field(
+        None, description="s between counts of the particles still above the outlet, which give "
+        "the responses discharge_time_s (95 % out) and discharge_rate_g_s (80 % -> 20 % left); "
+        "unset: not counted (the deck as before)")
     max_time: PositiveFloat = Field(10.0, description="s of simulated time at most")
     n_views: Annotated[int, Field(ge=1)] = 8
     audit_images: bool = Field(True, description="write audit.png for some runs (audit_every)")

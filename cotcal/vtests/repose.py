@@ -313,6 +313,9 @@ def deck_context(case: Case, test: ReposeTest, params: dict[str, float],
         "chunk_steps": chunk_steps,
         "max_chunks": max(1, math.ceil(settle_budget / (chunk_steps * dt))),
         "thermo_every": chunk_steps,
+        # the funnel's discharge, counted every discharge_interval (a thermo column)
+        "discharge_every": (max(1, round(test.discharge_interval / dt))
+                            if test.discharge_interval else None),
         "insert_seed": insert_seeds[0],
     }
 
@@ -362,6 +365,8 @@ def make_point(case: Case, params: dict[str, float], *, phase: str, replicate: i
                "settle_speed": test.settle_speed, "hold_chunks": context["hold_chunks"],
                "max_overlap_ratio": test.max_overlap_ratio,
                "soft_overlap_ratio": test.soft_overlap_ratio}
+    if context["discharge_every"]:  # only then: the cases without it keep their point hashes
+        options["discharge"] = {"dt": context["dt"], "sample_mass_g": context["mass_g"]}
     # one run in audit_every draws its audit.png (by seed index: spread over the design points);
     # every run's would cost more than the rest of cotcal's per-run work (~12 ms of ~25 ms)
     drawn = audit and test.audit_images and replicate % test.audit_every == 0

@@ -43,6 +43,28 @@ def _peak_speed(log: LogData) -> float:
     return max(float(np.nanmax(v)) for v in speeds)
 
 
+def _discharge(log: LogData, inserted: int, settings: dict, warnings: list[str]) -> dict:
+    """The funnel's discharge from the deck's count column ``v_nfunnel`` (LIGGGHTS heads it
+    ``nfunnel``), every thermo row from the insertion on."""
+    from cotcal.analysis.discharge import funnel_discharge
+
+    runs = [r for r in log.runs if "nfunnel" in r and len(r["nfunnel"])]
+    if not runs:
+        raise ParseError("the log has no nfunnel column (discharge_interval is set, so the deck "
+                         "should print it)")
+    steps = np.concatenate([r["Step"] for r in runs])
+    left = np.concatenate([r["nfunnel"] for r in runs])
+    atoms = np.concatenate([r["Atoms"] for r in runs])
+    # from the insertion on (before it the count is 0); a chunk's first row repeats a step
+    keep = np.r_[True, np.diff(steps) > 0] & (atoms >= inserted)
+    out = funnel_discharge(steps[keep] * float(settings["dt"]), left[keep], inserted,
+                           float(settings["sample_mass_g"]))
+    if not math.isfinite(out["discharge_time_s"]):
+        warnings.append(f"the funnel never drained to 5 %: {int(left[-1])} of {inserted} "
+                        "particles are still above the outlet at the end")
+    return out
+
+
 def measure(run_dir: Path, options: dict, log: LogData | None = None) -> tuple[dict[str, float], list[str]]:
     """Responses of one finished repose run (see the module docstring)."""
     from cotcal.analysis.heap import repose_angle
@@ -153,6 +175,8 @@ def measure(run_dir: Path, options: dict, log: LogData | None = None) -> tuple[d
                         f"(silhouette of the outlines: {silhouette:.1f}°)")
         title = (f"no pile (single layer): angle recorded as 0°, outline silhouette "
                  f"{silhouette:.1f}°; heap {int(heap.sum())}, scattered {int((~heap).sum())}")
+    if options.get("discharge"):
+        responses.update(_discharge(log, inserted, options["discharge"], warnings))
     if options.get("audit", True) and result is not None:
         draw_repose_audit(result, run_dir / "audit.png", title=title)
     return responses, warnings
