@@ -170,8 +170,8 @@ class LocalExecutor:
 
     ``workers`` LIGGGHTS processes run at once, on one thread more than that, so that a thread
     judging its finished run never holds up the next start. :meth:`map_points` measures finished
-    runs (dumps, heap fits, audit images: 2-12 ms of CPU a run) on threads of their own (one per
-    core, each measurement counted on a core), and only while a core is idle: when the processes
+    runs (dumps, heap fits, audit images: 2-12 ms of CPU a run) on a thread of its own (each
+    measurement counted on a core), and only while a core is idle: when the processes
     leave one free (fewer jobs than cores), or in the batch's tail, once every point has started,
     or after :data:`MEASURE_HORIZON_S`. With a LIGGGHTS on every core, a measurement would take
     its CPU from a run; in the tail, the cores bare LIGGGHTS would leave idle do it.
@@ -228,10 +228,9 @@ class LocalExecutor:
                     gate.end_measure()
 
         pool = ThreadPoolExecutor(max_workers=self.workers + 1, thread_name_prefix="cotcal-run")
-        # one measuring thread per core: once the last runs end, the cores they leave measure
-        # side by side (the dump parsers work without the GIL); begin_measure counts each
-        measurers = [threading.Thread(target=measure_loop, name=f"cotcal-measure-{k}", daemon=True)
-                     for k in range(self.cores)]
+        # one measuring thread: a second, for the cores the last runs leave, contends for the
+        # GIL (quiet A/B, 8 drop runs on 2 jobs, 33 pairs: 1.054 / 1.080 against 1.051 / 1.049)
+        measurers = [threading.Thread(target=measure_loop, name="cotcal-measure", daemon=True)]
         for thread in measurers:
             thread.start()
         try:

@@ -118,8 +118,7 @@ def test_with_a_liggghts_on_every_core_runs_are_measured_only_when_a_core_is_idl
     for item, (when, busy, _) in measured.items():
         # in the batch's tail only, and never more processes and measurements than cores
         assert when >= last_start and busy <= 2, (item, when - last_start, busy)
-    # once the last runs have ended, the two cores measure side by side
-    assert any(both == 2 for when, _, both in measured.values() if when >= max(ends.values()))
+    assert max(m for _, _, m in measured.values()) == 1  # one measurement at a time
 
 
 def test_with_a_spare_core_a_run_is_measured_at_once():
