@@ -212,7 +212,6 @@ class LocalExecutor:
             while True:
                 ok, pending = to_measure.get()
                 if pending is None:
-                    to_measure.put((True, None))  # for the other measuring threads
                     return
                 wait = pending.ready + MEASURE_HORIZON_S - time.monotonic()
                 gate.begin_measure(self.cores, max(1, ranks), lambda: picked[0] == len(items),
@@ -230,9 +229,8 @@ class LocalExecutor:
         pool = ThreadPoolExecutor(max_workers=self.workers + 1, thread_name_prefix="cotcal-run")
         # one measuring thread: a second, for the cores the last runs leave, contends for the
         # GIL (quiet A/B, 8 drop runs on 2 jobs, 33 pairs: 1.054 / 1.080 against 1.051 / 1.049)
-        measurers = [threading.Thread(target=measure_loop, name="cotcal-measure", daemon=True)]
-        for thread in measurers:
-            thread.start()
+        measurer = threading.Thread(target=measure_loop, name="cotcal-measure", daemon=True)
+        measurer.start()
         try:
             for item in items:
                 pool.submit(run_job, item)
@@ -252,8 +250,7 @@ class LocalExecutor:
             raise
         pool.shutdown(wait=True)
         to_measure.put((True, None))
-        for thread in measurers:
-            thread.join()
+        measurer.join()
 
     def map_unordered(self, fn, items):
         gate = runner.ProcessGate(self.workers)

@@ -240,7 +240,7 @@ class ProcessGate:
         self._thread = threading.local()
 
     def begin_point(self) -> None:
-        """This thread has taken a point: it may start a process soon (see :meth:`idle_core`)."""
+        """This thread has taken a point: it may start a process soon (see :meth:`begin_measure`)."""
         with self._cond:
             self._prelude += 1
             self._thread.in_prelude = True

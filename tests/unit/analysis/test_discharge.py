@@ -45,10 +45,11 @@ def test_the_repose_test_reads_the_discharge_from_a_real_log():
 def test_a_discharge_target_needs_the_count_in_the_deck():
     from cotcal.config import case_with, load_case
     from cotcal.errors import ConfigError
+    from cotcal.vtests.repose import make_point
     from tests.conftest import ROOT
 
     case = load_case(ROOT / "cases" / "sesbania.toml")
-    deck = __import__("cotcal.vtests.repose", fromlist=["make_point"]).make_point(
+    deck = make_point(
         case, {"restitution": 0.168, "static_friction": 0.339, "rolling_friction": 0.083,
                "cohesion_energy_density": 0.0}, phase="t").files["in.liggghts"]
     assert "variable        nfunnel equal count(all,above_outlet)" in deck
