@@ -282,7 +282,7 @@ def check_generator(table: dict) -> tuple[str, dict]:
 
     generators = _generators()
     name = table.get("generator")
-    if name not in generators:
+    if not isinstance(name, str) or name not in generators:  # a list is unhashable: no TypeError
         raise ValueError(f"unknown mesh generator {name!r}; known: {', '.join(generators)} "
                          "(or give an STL file beside the case as a string)")
     settings = {k: v for k, v in table.items() if k != "generator"}

@@ -286,3 +286,12 @@ def test_a_case_variant_renders_its_changed_pair_and_values():
     assert "coefficientFriction peratomtypepair 2 0.7 0.6 0.6 0" in deck
     assert spec.point_id != custom.make_point(case, "discharge", phase="calibrate",
                                               replicate=2).point_id
+
+
+def test_a_generator_given_as_a_list_is_a_clear_error_not_a_type_error():
+    # found by the mutation test (a list in place of the generator's name): unhashable, it
+    # raised TypeError from the lookup
+    from cotcal.meshes import check_generator
+
+    with pytest.raises(ValueError, match="unknown mesh generator"):
+        check_generator({"generator": ["box"], "center": [0, 0, 0], "size": [1, 1, 1]})
